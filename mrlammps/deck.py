@@ -1,0 +1,266 @@
+"""Scene -> LAMMPS deck. Python decides what the deck contains; templates/ holds the syntax.
+
+A deck is the input script plus the files it reads (the van der Waals table). Everything
+that reaches the script is a number computed here or a name chosen from a fixed set: no
+user text is pasted into LAMMPS input (LAMMPS has a `shell` command).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import jinja2
+
+from mrlammps import __version__
+from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive
+from mrlammps.hamaker import table_text
+from mrlammps.scene import Scene
+
+DECK_FILE = "in.lammps"
+VDW_TABLE_FILE = "vdw.table"
+DUMP_FILE = "dump.lammpstrj"
+TABLE_POINTS = 4000
+NEIGHBOR_SKIN_D = 0.3
+TARGET_SAMPLES = 400
+
+# LAMMPS sub-style names of each force contribution.
+DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/dipole/sf"}
+VDW_STYLE = "table"
+CONTACT_STYLE = "granular"
+
+
+class DeckError(ValueError):
+    """The scene cannot be turned into a deck on this machine (e.g. no plugin)."""
+
+
+@dataclass
+class Deck:
+    """A rendered deck: the script (body + standalone trailer) and its facts."""
+
+    scene: Scene
+    derived: Derived
+    timestep: TimestepChoice
+    body: str  # everything up to the run command (mrlammps runs it in chunks)
+    trailer: str  # the `run` for standalone use with the plain lmp binary
+    total_steps: int
+    sample_every: int
+    dump_every: int
+    contributions: list[str]  # magnetic / vdw / normal / tangential present in this scene
+    integrator: str  # "plugin" or "fix-move"
+    plugin_path: str | None
+    files: dict[str, str] = field(default_factory=dict)  # name -> content written beside the script
+    context: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def text(self) -> str:
+        return self.body + self.trailer
+
+    @property
+    def sha256(self) -> str:
+        h = hashlib.sha256(self.text.encode())
+        for name in sorted(self.files):
+            h.update(name.encode() + self.files[name].encode())
+        return h.hexdigest()
+
+    def write(self, directory: str | Path) -> Path:
+        directory = Path(directory)
+        directory.mkdir(parents=True, exist_ok=True)
+        for name, content in self.files.items():
+            (directory / name).write_text(content)
+        path = directory / DECK_FILE
+        path.write_text(self.text)
+        return path
+
+
+def template_dir() -> Path:
+    """templates/ of a source checkout, else the copy installed as mrlammps.templates."""
+    source_tree = Path(__file__).resolve().parent.parent / "templates"
+    if source_tree.is_dir() and (source_tree.parent / "pyproject.toml").is_file():
+        return source_tree
+    return Path(str(resources.files("mrlammps.templates")))
+
+
+def _environment() -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader(template_dir()),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+    )
+
+
+def _num(x: float) -> str:
+    """A float as LAMMPS reads it, with all its digits."""
+    return repr(float(x))
+
+
+def build_deck(scene: Scene, plugin_path: str | Path | None) -> Deck:
+    """Render the deck for ``scene``. ``plugin_path`` is the compiled package plugin, or None
+    where it cannot be built (then only what plain LAMMPS can do correctly is allowed).
+    File names in the deck are relative: LAMMPS runs in the directory the deck is written to."""
+    dv = derive(scene)
+    ts = choose_timestep(scene, dv)
+    dt_red = ts.dt_s / dv.time_unit
+    total_steps = max(1, math.ceil(scene.run.time_s / ts.dt_s - 1e-9))
+    sample_every = scene.run.sample_every_steps or max(1, total_steps // TARGET_SAMPLES)
+    dump_every = 0
+    if scene.run.dump_frames:
+        dump_every = max(sample_every, (total_steps // scene.run.dump_frames) // sample_every * sample_every)
+
+    use_plugin = plugin_path is not None
+    if not use_plugin:
+        missing = []
+        if scene.has_dipoles and scene.dipole.style == "point":
+            missing.append("dipole.style = 'point' (use 'cut' or 'sf', with field.multibody_correction = false)")
+        if scene.kinetics.rotation == "overdamped":
+            missing.append("kinetics.rotation = 'overdamped' (use 'none')")
+        if missing:
+            raise DeckError(
+                "the package's LAMMPS plugin is not available on this machine, and this scene needs it for: "
+                + "; ".join(missing)
+            )
+
+    gdot_red = scene.shear.rate_per_s * dv.time_unit
+    pairs: list[dict[str, str]] = []
+    contributions: list[str] = []
+    pressure_computes: list[dict[str, str]] = []
+    files: dict[str, str] = {}
+    moment = dv.moment_red() if scene.has_dipoles else None
+
+    if scene.has_dipoles:
+        style = DIPOLE_STYLES[scene.dipole.style]
+        rc = scene.dipole.cutoff_d
+        if scene.dipole.style == "point":
+            coeff = "1" if scene.field.multibody_correction else "0"
+            comment = (
+                f"Point dipoles (MODEL.md 2), hard cut at {rc:g} d"
+                + (", multibody correction c_m(r, theta) for r <= 1.5 d" if scene.field.multibody_correction else "")
+            )
+        else:
+            coeff = "0.0 1.0"  # epsilon 0: no Lennard-Jones part, dipole terms only
+            comment = f"LAMMPS {style}, epsilon 0 (dipole terms only), cut-off {rc:g} d"
+        pairs.append({"name": style, "style_args": f"{style} {_num(rc)}", "coeff_args": coeff, "comment": comment})
+        pressure_computes.append({"id": "pres_magnetic", "substyle": style})
+        contributions.append("magnetic")
+    if scene.material.hamaker_J > 0:
+        energy_scale = scene.material.hamaker_J / dv.energy_unit
+        note = f"A = {scene.material.hamaker_J:g} J = {energy_scale:.6g} reduced energy units."
+        files[VDW_TABLE_FILE] = table_text(
+            energy_scale=energy_scale,
+            cutoff_d=scene.run.vdw_cutoff_d,
+            s_min=scene.run.vdw_min_separation_d,
+            points=TABLE_POINTS,
+            note=note,
+        )
+        pairs.append(
+            {
+                "name": VDW_STYLE,
+                "style_args": f"{VDW_STYLE} linear {TABLE_POINTS}",
+                "coeff_args": f"{VDW_TABLE_FILE} HAMAKER {_num(scene.run.vdw_cutoff_d)}",
+                "comment": (
+                    f"van der Waals (Hamaker, A = {scene.material.hamaker_J:g} J) at max(r, "
+                    f"{scene.run.vdw_min_separation_d:g} d), cut off at {scene.run.vdw_cutoff_d:g} d"
+                ),
+            }
+        )
+        pressure_computes.append({"id": "pres_vdw", "substyle": VDW_STYLE})
+        contributions.append("vdw")
+
+    # Hertz through asperities: F_n = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2). LAMMPS hertz is
+    # F_n = k_n a delta with a = sqrt(R_eff delta), R_eff = d/4: k_n = (4/3) E/(1-nu^2) sqrt(h/d).
+    mat = scene.material
+    kn_si = (4 / 3) * mat.youngs_modulus_Pa / (1 - mat.poisson_ratio**2) * math.sqrt(mat.asperity_height_d)
+    kn = kn_si * dv.d**2 / dv.force_unit
+    kt = 2 / 7 * kn
+    if scene.friction.mu > 0:
+        tangential = f"tangential mindlin {_num(kt)} 0.0 {_num(scene.friction.mu)}"
+        contact_comment = (
+            f"Hertz normal k_n = {kn_si:.6g} Pa (E = {mat.youngs_modulus_Pa:g} Pa, nu = {mat.poisson_ratio:g}, "
+            f"h = {mat.asperity_height_d:g} d) + Mindlin tangential k_t = 2/7 k_n, Coulomb mu = "
+            f"{scene.friction.mu:g}, no damping"
+        )
+        contributions += ["normal", "tangential"]
+    else:
+        tangential = "tangential linear_nohistory 0.0 0.0"
+        contact_comment = f"Hertz normal k_n = {kn_si:.6g} Pa, frictionless (mu = 0: no tangential history)"
+        contributions += ["normal"]
+    pairs.append(
+        {
+            "name": CONTACT_STYLE,
+            "style_args": CONTACT_STYLE,
+            "coeff_args": f"hertz {_num(kn)} 0.0 {tangential}",
+            "comment": contact_comment,
+        }
+    )
+    pressure_computes.append({"id": "pres_contact", "substyle": CONTACT_STYLE})
+
+    thermo_computes = ["c_pair_virial[5]"] + [f"c_{c['id']}[5]" for c in pressure_computes]
+    if scene.has_dipoles:
+        thermo_computes.append("c_mag_energy")
+        if scene.dipole.style == "point":
+            thermo_computes.append("c_mag_virial[7]")
+
+    context = {
+        "thermo_computes": thermo_computes,
+        "version": __version__,
+        "name": scene.name,
+        "scene_hash": scene.content_hash(),
+        "si": {
+            "d": dv.d,
+            "force_unit": dv.force_unit,
+            "time_unit": dv.time_unit,
+            "stress_unit": dv.stress_unit,
+            "moment": dv.moment,
+        },
+        "atom_style": "hybrid sphere dipole" if scene.has_dipoles else "sphere",
+        "newton": "on",
+        "plugin_path": str(Path(plugin_path).resolve()) if use_plugin else None,
+        "dipole_style": scene.dipole.style if scene.has_dipoles else None,
+        "box_edge": _num(dv.box_edge_red),
+        "n_particles": scene.system.n_particles,
+        "seed": scene.system.seed,
+        "insert_maxtry": 1000,
+        "density": _num(6 / math.pi),  # unit mass; inertia plays no role in the overdamped kinetics
+        "dipole_moment": _num(moment) if moment is not None else None,
+        "magnetization": scene.field.magnetization,
+        "pairs": pairs,
+        "skin": _num(NEIGHBOR_SKIN_D),
+        "shear_rate_si": scene.shear.rate_per_s,
+        "shear_rate": _num(gdot_red),
+        "dt": _num(dt_red),
+        "integrator": "plugin" if use_plugin else "fix-move",
+        "drag_rot": _num(1 / 3),
+        "rotation": scene.kinetics.rotation,
+        "pressure_computes": pressure_computes,
+        "magnetic_virial_compute": scene.has_dipoles and scene.dipole.style == "point",
+        "contact_local": True,
+        "magnetic_energy_compute": DIPOLE_STYLES[scene.dipole.style] if scene.has_dipoles else None,
+        "thermo_every": sample_every,
+        "dump_every": dump_every,
+        "dump_file": DUMP_FILE,
+    }
+    env = _environment()
+    body = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=None)
+    full = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=total_steps)
+    assert full.startswith(body)
+    return Deck(
+        scene=scene,
+        derived=dv,
+        timestep=ts,
+        body=body,
+        trailer=full[len(body):],
+        total_steps=total_steps,
+        sample_every=sample_every,
+        dump_every=dump_every,
+        contributions=contributions,
+        integrator=context["integrator"],
+        plugin_path=context["plugin_path"],
+        files=files,
+        context=context,
+    )

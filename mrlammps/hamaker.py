@@ -1,0 +1,84 @@
+"""Tabulated interactions for `pair_style table`: the Hamaker van der Waals force.
+
+MODEL.md section 2: for two equal spheres of diameter d at centre distance R,
+    U(R) = -(A/6) [ d^2/(2(R^2-d^2)) + d^2/(2 R^2) + ln(1 - d^2/R^2) ],
+    F(R) = -dU/dR = -A d^6 / (6 R^3 (R^2 - d^2)^2)   (attractive),
+evaluated at R_c = max(r, s_min d) (s_min = 1.01) so that it stays finite at contact.
+Below s_min d the force is constant and the energy continues linearly, so U stays the
+integral of F. The table is written in units of d for lengths and A for energy; a scale
+factor turns it into reduced LAMMPS units.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+TABLE_KEYWORD = "HAMAKER"
+TABLE_INNER_D = 0.5  # below any distance a stable run reaches: an error if ever hit
+
+
+def hamaker_energy(r_over_d: np.ndarray) -> np.ndarray:
+    """U / A for equal spheres at centre distance r (units of d), r > 1."""
+    s2 = np.asarray(r_over_d, dtype=float) ** 2
+    return -(1 / 6) * (1 / (2 * (s2 - 1)) + 1 / (2 * s2) + np.log(1 - 1 / s2))
+
+
+def hamaker_force(r_over_d: np.ndarray) -> np.ndarray:
+    """F / (A/d), positive = repulsive (LAMMPS sign); negative here: attraction."""
+    s = np.asarray(r_over_d, dtype=float)
+    return -1 / (6 * s**3 * (s**2 - 1) ** 2)
+
+
+def regularised(r_over_d: np.ndarray, s_min: float) -> tuple[np.ndarray, np.ndarray]:
+    """(U/A, F/(A/d)) with the force frozen below s_min and the energy continued linearly."""
+    r = np.asarray(r_over_d, dtype=float)
+    rc = np.maximum(r, s_min)
+    f = hamaker_force(rc)
+    u = hamaker_energy(rc) - hamaker_force(s_min) * np.where(r < s_min, r - s_min, 0.0)
+    return u, f
+
+
+def table_text(
+    *,
+    energy_scale: float = 1.0,
+    cutoff_d: float = 1.5,
+    s_min: float = 1.01,
+    points: int = 4000,
+    note: str = "",
+) -> Path:
+    """The table file's text; energies are multiplied by ``energy_scale`` (A in reduced
+    energy units), forces by the same factor (lengths are in d)."""
+    r = np.linspace(TABLE_INNER_D, cutoff_d, points)
+    u, f = regularised(r, s_min)
+    u = (u - u[-1]) * energy_scale  # zero at the cut-off: no energy jump
+    f = f * energy_scale
+    header = [
+        "# Hamaker van der Waals interaction of two equal spheres (mrlammps, MODEL.md section 2)",
+        "# U(R) = -(A/6)[d^2/(2(R^2-d^2)) + d^2/(2R^2) + ln(1-d^2/R^2)], F = -dU/dR,",
+        f"# evaluated at R = max(r, {s_min} d); shifted to U(cutoff) = 0; cut off at {cutoff_d} d",
+        f"# (force there: {hamaker_force(cutoff_d):.3e} A/d).",
+        f"# lengths in d; energy scale {energy_scale:.10g} (A in these energy units). {note}".rstrip(),
+        f"# Inner end {TABLE_INNER_D} d: a run that reaches it has blown up (LAMMPS stops).",
+        "",
+        TABLE_KEYWORD,
+        f"N {points} R {TABLE_INNER_D:.10g} {cutoff_d:.10g}",
+        "",
+    ]
+    rows = [f"{i + 1} {ri:.10g} {ui:.12g} {fi:.12g}" for i, (ri, ui, fi) in enumerate(zip(r, u, f))]
+    return "\n".join(header + rows) + "\n"
+
+
+def write_table(path: str | Path, **kwargs) -> Path:
+    path = Path(path)
+    path.write_text(table_text(**kwargs))
+    return path
+
+
+if __name__ == "__main__":  # regenerate the dimensionless reference table in potentials/
+    import sys
+
+    out = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("potentials/hamaker_equal_spheres.table")
+    write_table(out, note="Dimensionless reference: energy in A, force in A/d.")
+    print(f"wrote {out}")

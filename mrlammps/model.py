@@ -1,0 +1,151 @@
+"""Derived quantities of a scene (MODEL.md sections 1-3) and its reduced LAMMPS units.
+
+LAMMPS runs in `units lj` with length d, force F_u and time t_u = d xi / F_u, so the
+translational drag is exactly 1 and the rotational drag 1/3 (xi_r = xi d^2 / 3). F_u is the
+dipolar force scale F0 = 3 mu0 m^2 / (4 pi d^4) when the spheres carry moments; without
+moments it falls back to a contact force scale, so every scene has O(1) reduced numbers.
+Everything here is plain arithmetic on SI values; no LAMMPS syntax.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+from mrlammps.scene import Scene
+
+MU0 = 4e-7 * math.pi  # vacuum permeability, T m / A (the paper's value)
+ZETA3 = 1.2020569031595942
+
+# Explicit overdamped Euler is stable for dt < ~0.65 xi / k_eff (LAMMPS-NOTES.md "Stability").
+CONTACT_SAFETY = 0.5
+# Largest contact force expected in a sheared chained state, in units of the larger of F0
+# and the viscous force on a box-spanning chain (measured: ~5 F0 in the base condition).
+EXPECTED_FORCE_FACTOR = 10.0
+# A sphere must move a small fraction of d per step under the dipolar force scale ...
+DIPOLAR_STEP_FRACTION = 0.01
+# ... and the box must tilt by a small strain per step.
+STRAIN_PER_STEP_MAX = 1e-3
+
+
+def crowding_factor(phi: float) -> float:
+    """c_h of MODEL.md section 2 (Re term neglected)."""
+    return (1 + 5.81 * phi) / (1 - phi) ** 3 + 0.48 * phi ** (1 / 3) / (1 - phi) ** 4
+
+
+def multibody_correction(r_over_d, theta_deg):
+    """c_m(r, theta) of MODEL.md section 2; theta folded into [0, 90] degrees. Works on arrays."""
+    import numpy as np  # noqa: PLC0415
+
+    r = np.asarray(r_over_d, dtype=float)
+    th = np.asarray(theta_deg, dtype=float)
+    th = np.where(th > 90.0, 180.0 - th, th)
+    corr = 1 + (3 - 2 * r) ** 2 * (0.6017 / (1 + np.exp((th - 34.55) / 12.52)) - 0.2279)
+    return np.where(r <= 1.5, corr, 1.0)
+
+
+@dataclass(frozen=True)
+class Derived:
+    """SI quantities and the reduced-unit scales of one scene."""
+
+    d: float  # m
+    volume_particle: float  # m^3
+    moment: float  # A m^2, magnitude of every sphere's moment
+    F0: float  # N, dipolar force scale (0 without moments)
+    drag: float  # xi, N s / m
+    drag_rot: float  # xi_r, N m s
+    box_edge: float  # m
+    k_hertz: float  # N / m^1.5: F_n = k_hertz delta^1.5
+    force_unit: float  # N
+    time_unit: float  # s
+    length_unit: float  # m
+    crowding: float
+
+    # --- reduced (LAMMPS) numbers --------------------------------------------------
+    @property
+    def stress_unit(self) -> float:
+        """Pa per reduced stress unit (F_u / d^2)."""
+        return self.force_unit / self.length_unit**2
+
+    @property
+    def energy_unit(self) -> float:
+        return self.force_unit * self.length_unit
+
+    @property
+    def box_edge_red(self) -> float:
+        return self.box_edge / self.d
+
+    def moment_red(self) -> float:
+        """Reduced dipole moment p with p^2 = mu0 m^2 / (4 pi F_u d^4)."""
+        return math.sqrt(MU0 * self.moment**2 / (4 * math.pi) / (self.force_unit * self.d**4))
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def derive(scene: Scene) -> Derived:
+    m = scene.material
+    d = m.diameter_m
+    vp = math.pi * d**3 / 6
+    moment = moment_magnitude(scene) * vp
+    F0 = 3 * MU0 * moment**2 / (4 * math.pi * d**4)
+    phi = scene.system.volume_fraction
+    ch = crowding_factor(phi)
+    xi = 3 * math.pi * scene.fluid.viscosity_Pa_s * d * ch
+    xi_r = math.pi * scene.fluid.viscosity_Pa_s * d**3 * ch
+    box = (scene.system.n_particles * vp / phi) ** (1 / 3)
+    k_hertz = (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d * d)
+    # Contact force scale for moment-free scenes: the Hertz force at 1e-3 d overlap.
+    force_unit = F0 if F0 > 0 else k_hertz * (1e-3 * d) ** 1.5
+    return Derived(
+        d=d,
+        volume_particle=vp,
+        moment=moment,
+        F0=F0,
+        drag=xi,
+        drag_rot=xi_r,
+        box_edge=box,
+        k_hertz=k_hertz,
+        force_unit=force_unit,
+        time_unit=d * xi / force_unit,
+        length_unit=d,
+        crowding=ch,
+    )
+
+
+def moment_magnitude(scene: Scene) -> float:
+    """Magnetization M(H), A/m; only the saturated law is implemented (others are refused)."""
+    if scene.field.H_kA_per_m <= 0:
+        return 0.0
+    return scene.material.saturation_magnetization_A_per_m
+
+
+@dataclass(frozen=True)
+class TimestepChoice:
+    dt_s: float
+    bound_s: float  # the tightest stability bound
+    limited_by: str  # which bound
+    bounds_s: dict[str, float]
+
+
+def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]:
+    """Upper bounds on dt (s) from MODEL.md section 3, each already including its safety factor."""
+    dv = dv or derive(scene)
+    viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_edge**2 / (8 * dv.d)
+    f_expected = EXPECTED_FORCE_FACTOR * max(dv.F0, viscous_chain, 1e-300)
+    # Hertz: F = K delta^1.5, k_eff = dF/d delta = 1.5 K^(2/3) F^(1/3)
+    k_eff = 1.5 * dv.k_hertz ** (2 / 3) * f_expected ** (1 / 3)
+    bounds = {"contact stiffness": CONTACT_SAFETY * dv.drag / k_eff}
+    if dv.F0 > 0:
+        bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0
+    if scene.shear.rate_per_s > 0:
+        bounds["shear strain per step"] = STRAIN_PER_STEP_MAX / scene.shear.rate_per_s
+    return bounds
+
+
+def choose_timestep(scene: Scene, dv: Derived | None = None) -> TimestepChoice:
+    bounds = timestep_bounds(scene, dv)
+    limited_by = min(bounds, key=bounds.get)
+    bound = bounds[limited_by]
+    dt = bound if scene.run.timestep_s == "auto" else float(scene.run.timestep_s)
+    return TimestepChoice(dt_s=dt, bound_s=bound, limited_by=limited_by, bounds_s=bounds)

@@ -1,0 +1,341 @@
+"""A scene: one condition of the Pei et al. 2020 model (MODEL.md sections 1-3), validated.
+
+SI units at the interface; each field's unit is in its name or docstring. A scene is built
+in Python or loaded from TOML; unknown keys are rejected, every error names the field, the
+value and the allowed range, and choices that the package does not implement yet are
+refused instead of being silently ignored.
+"""
+
+from __future__ import annotations
+
+import copy
+import hashlib
+import json
+import math
+import tomllib
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+# Random sequential insertion jams near 38 vol%; LAMMPS's `create_atoms random overlap`
+# gives up well before that. Above this a scene cannot be built by insertion.
+MAX_INSERTABLE_VOLUME_FRACTION = 0.30
+
+DEFAULT_SCENE = Path(__file__).parent / "scenes" / "default.toml"
+
+PRESETS: dict[str, dict[str, Any]] = {
+    # MODEL.md section 5, Table 1 of the paper.
+    "general-coarse": {
+        "diameter_m": 300e-9,
+        "youngs_modulus_Pa": 1e9,
+        "poisson_ratio": 0.25,
+        "saturation_magnetization_A_per_m": 200e3,
+    },
+    "Fe3O4@SiO2": {
+        "diameter_m": 280e-9,
+        "youngs_modulus_Pa": 70e9,
+        "poisson_ratio": 0.17,
+        "saturation_magnetization_A_per_m": 200e3,
+    },
+}
+PRESET_FRICTION = {"general-coarse": 0.27, "Fe3O4@SiO2": 0.227}
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+
+
+class Material(_Section):
+    """The spheres (MODEL.md section 2)."""
+
+    preset: Literal["general-coarse", "Fe3O4@SiO2"] | None = Field(
+        None, description="fill unset material fields from a paper material (MODEL.md section 5)"
+    )
+    diameter_m: float = Field(300e-9, gt=1e-9, le=1e-4, description="sphere diameter d, m")
+    youngs_modulus_Pa: float = Field(1e9, gt=1e6, le=1e12, description="asperity Young modulus E, Pa")
+    poisson_ratio: float = Field(0.25, ge=0.0, lt=0.5, description="asperity Poisson ratio nu")
+    asperity_height_d: float = Field(
+        0.01, ge=1e-4, le=0.2, description="asperity height h in units of d (paper: 1e-3..1e-1)"
+    )
+    saturation_magnetization_A_per_m: float = Field(
+        200e3, ge=0.0, le=2e6, description="saturation magnetization Ms, A/m"
+    )
+    hamaker_J: float = Field(3e-20, ge=0.0, le=1e-18, description="Hamaker constant A, J (0: no vdW)")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _apply_preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("preset") in PRESETS:
+            merged = dict(PRESETS[data["preset"]])
+            merged.update(data)
+            return merged
+        return data
+
+
+class Friction(_Section):
+    """Tangential contact friction (MODEL.md section 2)."""
+
+    mu: float = Field(0.27, ge=0.0, le=10.0, description="Coulomb friction coefficient (paper: 0.2..3.75)")
+    spring: Literal["accumulated", "per-step"] = Field(
+        "accumulated",
+        description="tangential spring acts on the displacement accumulated since contact "
+        "(Cundall-Strack) or, the paper's literal reading, on each step's increment",
+    )
+
+
+class FieldSpec(_Section):
+    """The external field and the magnetization law (MODEL.md section 2)."""
+
+    H_kA_per_m: float = Field(34.0, ge=0.0, le=5000.0, description="external field H along z, kA/m")
+    magnetization: Literal["saturated", "langevin", "linear", "frohlich-kennelly"] = Field(
+        "saturated", description="law giving the moment from the field"
+    )
+    multibody_correction: bool = Field(
+        True, description="multiply dipole pair forces by c_m(r, theta) for r <= 1.5 d"
+    )
+    mutual_induction: bool = Field(False, description="moments follow the total local field")
+
+
+class Fluid(_Section):
+    viscosity_Pa_s: float = Field(0.1, gt=1e-5, le=1e3, description="carrier liquid viscosity eta, Pa s")
+
+
+class Shear(_Section):
+    rate_per_s: float = Field(100.0, ge=0.0, le=1e5, description="shear rate gdot, 1/s (flow x, gradient z)")
+
+
+class System(_Section):
+    volume_fraction: float = Field(0.10, gt=0.0, le=0.5, description="particle volume fraction phi")
+    n_particles: int = Field(2000, ge=2, le=2_000_000, description="number of spheres N")
+    seed: int = Field(12345, ge=1, le=900_000_000, description="random seed for the initial placement")
+
+
+class Dipole(_Section):
+    """How the dipole-dipole interaction is evaluated."""
+
+    style: Literal["point", "cut", "sf"] = Field(
+        "point",
+        description="point: exact point-dipole force (package plugin, supports c_m); "
+        "cut: LAMMPS lj/cut/dipole/cut (exact inside the cut-off, no c_m); "
+        "sf: LAMMPS lj/sf/dipole/sf (shifted force, smooth at the cut-off, no c_m)",
+    )
+    cutoff_d: float = Field(4.0, ge=1.5, le=20.0, description="dipole cut-off, in units of d")
+
+
+class Kinetics(_Section):
+    """Overdamped kinetics (MODEL.md sections 3-4)."""
+
+    rotation: Literal["overdamped", "none"] = Field(
+        "overdamped", description="overdamped: omega = gdot/2 y + T/xi_r; none: spheres never rotate"
+    )
+    normal_force_cap: float | None = Field(
+        None, gt=0, le=1000, description="cap |F_n| <= c_cap * F^m_max (paper: 10), or unset for none"
+    )
+
+
+class Run(_Section):
+    time_s: float = Field(0.05, gt=0, le=100.0, description="simulated time, s")
+    average_from_s: float | None = Field(
+        None, ge=0, description="start of the steady-state averaging window, s (default: half of time_s)"
+    )
+    timestep_s: float | Literal["auto"] = Field(
+        "auto", description='time step in s, or "auto" (stability bound x safety factor)'
+    )
+    sample_every_steps: int | None = Field(
+        None, ge=1, le=10**7, description="steps between stress samples (default: ~400 samples per run)"
+    )
+    dump_frames: int = Field(50, ge=0, le=100_000, description="number of per-atom dump frames (0: none)")
+    vdw_cutoff_d: float = Field(1.5, gt=1.01, le=5.0, description="van der Waals cut-off, units of d")
+    vdw_min_separation_d: float = Field(
+        1.01, gt=1.0, le=1.2, description="vdW force evaluated at max(r, this * d) (MODEL.md: 1.01)"
+    )
+
+    @field_validator("timestep_s")
+    @classmethod
+    def _positive_dt(cls, v: float | str) -> float | str:
+        if v != "auto" and not (0 < float(v) < 1e-2):
+            raise ValueError(f'must be "auto" or a time step in (0, 1e-2) s, got {v!r}')
+        return v
+
+
+class Scene(_Section):
+    """One condition of the model; see README.md for every field."""
+
+    name: str = Field("scene", pattern=r"^[A-Za-z0-9_.+-]{1,64}$", description="label (letters, digits, _.+-)")
+    material: Material = Material()
+    friction: Friction = Friction()
+    field: FieldSpec = FieldSpec()
+    fluid: Fluid = Fluid()
+    shear: Shear = Shear()
+    system: System = System()
+    dipole: Dipole = Dipole()
+    kinetics: Kinetics = Kinetics()
+    run: Run = Run()
+
+    @model_validator(mode="before")
+    @classmethod
+    def _preset_friction(cls, data: Any) -> Any:
+        # A material preset also carries the paper's friction coefficient, unless one is given.
+        if isinstance(data, dict):
+            preset = (data.get("material") or {}).get("preset") if isinstance(data.get("material"), dict) else None
+            if preset in PRESET_FRICTION:
+                friction = dict(data.get("friction") or {})
+                friction.setdefault("mu", PRESET_FRICTION[preset])
+                data = {**data, "friction": friction}
+        return data
+
+    @model_validator(mode="after")
+    def _cross_checks(self) -> "Scene":
+        problems: list[str] = []
+        if self.system.volume_fraction > MAX_INSERTABLE_VOLUME_FRACTION:
+            problems.append(
+                f"system.volume_fraction = {self.system.volume_fraction}: random insertion without "
+                f"overlap cannot reach it; allowed range (0, {MAX_INSERTABLE_VOLUME_FRACTION}]"
+            )
+        if self.run.average_from_s is not None and self.run.average_from_s >= self.run.time_s:
+            problems.append(
+                f"run.average_from_s = {self.run.average_from_s} must be below run.time_s = {self.run.time_s}"
+            )
+        if self.dipole.style != "point" and self.field.multibody_correction and self.has_dipoles:
+            problems.append(
+                f"dipole.style = {self.dipole.style!r} has no multibody correction; set "
+                "field.multibody_correction = false or use dipole.style = 'point'"
+            )
+        if self.dipole.style != "point" and self.kinetics.rotation == "overdamped" and self.has_dipoles:
+            problems.append(
+                f"dipole.style = {self.dipole.style!r} (a native LAMMPS dipole style) adds magnetic "
+                "torques to the spheres, which would spin them under rotation = 'overdamped' although "
+                "the moments stay along the field (MODEL.md section 4); use dipole.style = 'point' "
+                "or kinetics.rotation = 'none'"
+            )
+        box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
+        reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
+        if box_edge_d < 2 * (reach + 0.3):
+            problems.append(
+                f"system.n_particles = {self.system.n_particles} at volume fraction "
+                f"{self.system.volume_fraction} gives a box of {box_edge_d:.2f} d, smaller than twice "
+                f"the interaction range {reach:g} d (+ skin); use more particles or a shorter cut-off"
+            )
+        problems += _not_implemented(self)
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @property
+    def has_dipoles(self) -> bool:
+        return self.field.H_kA_per_m > 0 and self.material.saturation_magnetization_A_per_m > 0
+
+    @property
+    def average_from(self) -> float:
+        """Start of the averaging window, s."""
+        return self.run.average_from_s if self.run.average_from_s is not None else 0.5 * self.run.time_s
+
+    def resolved(self) -> dict[str, Any]:
+        """Every field with its value, as plain data (the run's provenance)."""
+        return self.model_dump(mode="json")
+
+    def content_hash(self) -> str:
+        """Stable hash of the resolved scene (keys runs and decks)."""
+        blob = json.dumps(self.resolved(), sort_keys=True).encode()
+        return hashlib.sha256(blob).hexdigest()[:16]
+
+
+# Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
+_UNIMPLEMENTED = {
+    ("friction", "spring", "per-step"): "the literal per-step tangential spring",
+    ("field", "magnetization", "langevin"): "the Langevin magnetization law",
+    ("field", "magnetization", "linear"): "the linear magnetization law",
+    ("field", "magnetization", "frohlich-kennelly"): "the Frohlich-Kennelly magnetization law",
+    ("field", "mutual_induction", True): "mutual induction",
+}
+
+
+def _not_implemented(scene: Scene) -> list[str]:
+    out = []
+    for (section, key, value), what in _UNIMPLEMENTED.items():
+        if getattr(getattr(scene, section), key) == value:
+            out.append(f"{section}.{key} = {value!r}: {what} is not implemented yet")
+    if scene.kinetics.normal_force_cap is not None:
+        out.append("kinetics.normal_force_cap: the normal-force cap is not implemented yet")
+    return out
+
+
+class SceneError(ValueError):
+    """A scene file or override with problems; ``problems`` lists each as one line."""
+
+    def __init__(self, problems: list[str], source: str = "scene"):
+        self.problems = problems
+        super().__init__(f"{source}: {len(problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in problems))
+
+
+def _format_errors(exc: ValidationError) -> list[str]:
+    lines = []
+    for err in exc.errors():
+        loc = ".".join(str(p) for p in err["loc"])
+        msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] == "extra_forbidden":
+            lines.append(f"{loc}: unknown key (check the spelling; README lists every field)")
+            continue
+        value = err.get("input")
+        shown = "" if isinstance(value, dict) else f" = {value!r}"
+        ctx = err.get("ctx") or {}
+        bounds = ", ".join(f"{k} {v}" for k, v in ctx.items() if k in ("gt", "ge", "lt", "le"))
+        where = f"{loc}{shown}: " if loc else ""
+        lines.append(f"{where}{msg}" + (f" (allowed: {bounds})" if bounds and bounds not in msg else ""))
+    return lines
+
+
+def scene_from_dict(data: dict[str, Any], source: str = "scene") -> Scene:
+    try:
+        return Scene.model_validate(data)
+    except ValidationError as exc:
+        problems = [part for line in _format_errors(exc) for part in line.split("\n")]
+        raise SceneError(problems, source) from None
+
+
+def read_scene_dict(path: str | Path) -> dict[str, Any]:
+    path = Path(path)
+    try:
+        with path.open("rb") as fh:
+            return tomllib.load(fh)
+    except FileNotFoundError:
+        raise SceneError([f"no such file: {path}"], str(path)) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise SceneError([f"not valid TOML: {exc}"], str(path)) from None
+
+
+def parse_override(text: str) -> tuple[list[str], Any]:
+    """``section.key=value`` -> (["section", "key"], value); the value is read as TOML."""
+    if "=" not in text:
+        raise SceneError([f"--set {text!r}: expected section.key=value"], "--set")
+    key, raw = text.split("=", 1)
+    path = key.strip().split(".")
+    if not all(p.isidentifier() for p in path):
+        raise SceneError([f"--set {text!r}: {key!r} is not a dotted field name"], "--set")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw.strip()  # bare words such as none or overdamped
+    return path, value
+
+
+def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any]:
+    data = copy.deepcopy(data)
+    for text in overrides:
+        path, value = parse_override(text)
+        node = data
+        for part in path[:-1]:
+            node = node.setdefault(part, {})
+            if not isinstance(node, dict):
+                raise SceneError([f"--set {text!r}: {part!r} is not a section"], "--set")
+        node[path[-1]] = value
+    return data
+
+
+def load_scene(path: str | Path | None = None, overrides: list[str] | None = None) -> Scene:
+    """Read a TOML scene (or the bundled default) and apply ``--set`` overrides."""
+    source = str(path) if path else "default scene"
+    data = read_scene_dict(path or DEFAULT_SCENE)
+    data = apply_overrides(data, overrides or [])
+    return scene_from_dict(data, source)

@@ -1,0 +1,216 @@
+"""One scene, start to finish: scene -> deck -> LAMMPS run -> time series -> summary.
+
+    from mrlammps import Scene, run_scene
+    result = run_scene(Scene(), "runs/a")
+    result.summary["steady_state"]["tau_plate_total_Pa"]
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from mrlammps import PHYSICS_VERSION, __version__
+from mrlammps.deck import DUMP_FILE, Deck, build_deck
+from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, describe_environment, run_deck
+from mrlammps.results import format_table, headline, steady_state
+from mrlammps.scene import Scene
+from mrlammps.tomlio import dumps_toml
+
+SUMMARY_FILE = "summary.json"
+SCENE_FILE = "scene.toml"
+
+
+@dataclass
+class RunResult:
+    run_dir: Path
+    status: str
+    summary: dict[str, Any]
+    timeseries: pd.DataFrame
+
+    @property
+    def ok(self) -> bool:
+        return self.status == "completed"
+
+
+def resolve_plugin(allow_build: bool = True) -> tuple[str | None, str]:
+    """(path of the compiled plugin or None, a note saying which)."""
+    if os.environ.get("MRLAMMPS_NO_PLUGIN") or not allow_build:
+        return None, "plugin disabled (MRLAMMPS_NO_PLUGIN): plain LAMMPS route"
+    from mrlammps.plugin import PluginUnavailable, ensure_plugin  # noqa: PLC0415
+
+    try:
+        return str(ensure_plugin()), "package plugin loaded"
+    except PluginUnavailable as exc:
+        return None, f"package plugin unavailable ({exc}); plain LAMMPS route"
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None) -> Deck:
+    run_dir = Path(run_dir)
+    run_dir.mkdir(parents=True, exist_ok=True)
+    deck = build_deck(scene, plugin_path)
+    deck.write(run_dir)
+    _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
+    return deck
+
+
+class _Progress:
+    """tqdm bar in simulated time, with steps/s and ETA; silent when not wanted."""
+
+    def __init__(self, deck: Deck, enabled: bool):
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm  # noqa: PLC0415
+
+            self.bar = tqdm(
+                total=deck.total_steps, unit="step", desc=deck.scene.name, file=sys.stderr,
+                dynamic_ncols=True, smoothing=0.1, mininterval=0.5 if sys.stderr.isatty() else 10.0,
+            )
+        self.last = 0
+
+    def __call__(self, row: dict[str, float], steps: int) -> None:
+        if self.bar is None:
+            return
+        self.bar.update(steps - self.last)
+        self.last = steps
+        self.bar.set_postfix_str(
+            f"t={row['time_s'] * 1e3:.2f} ms tau={row['tau_plate_total_Pa']:.3g} Pa z={row['contact_number']:.2f}"
+        )
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_scene(
+    scene: Scene,
+    run_dir: str | Path,
+    *,
+    progress: bool = False,
+    plugin_path: str | None | bool = True,
+) -> RunResult:
+    """Run one scene into ``run_dir`` and write timeseries.csv/.parquet and summary.json.
+    ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path."""
+    run_dir = Path(run_dir)
+    if plugin_path is True:
+        plugin_path, plugin_note = resolve_plugin()
+    elif plugin_path is False:
+        plugin_path, plugin_note = None, "plain LAMMPS route (requested)"
+    else:
+        plugin_note = "package plugin loaded"
+    deck = prepare(scene, run_dir, plugin_path)
+    bar = _Progress(deck, progress)
+    started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
+    try:
+        outcome = run_deck(deck, run_dir, on_sample=bar)
+    finally:
+        bar.close()
+    frame = pd.DataFrame(outcome.rows)
+    if not frame.empty:
+        frame.to_parquet(run_dir / "timeseries.parquet", index=False)
+    stats = steady_state(frame, scene.average_from) if not frame.empty else {}
+    steps_per_s = outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan")
+    reached = float(frame["time_s"].iloc[-1]) if not frame.empty else 0.0
+    summary = {
+        "status": outcome.status,
+        "error": outcome.error,
+        "scene": scene.name,
+        "scene_hash": scene.content_hash(),
+        "contributions": deck.contributions,
+        "headline": headline(stats) if reached >= scene.average_from else {},
+        "averaging_window_s": [scene.average_from, reached],
+        "steady_state": stats if reached > scene.average_from else {},
+        "notes": _notes(scene, deck, plugin_note, reached),
+        "timestep": {
+            "dt_s": deck.timestep.dt_s,
+            "chosen": "auto" if scene.run.timestep_s == "auto" else "user",
+            "limited_by": deck.timestep.limited_by,
+            "bounds_s": deck.timestep.bounds_s,
+        },
+        "units": {
+            "length_m": deck.derived.length_unit,
+            "force_N": deck.derived.force_unit,
+            "time_s": deck.derived.time_unit,
+            "stress_Pa": deck.derived.stress_unit,
+        },
+        "derived": deck.derived.as_dict(),
+        "provenance": {
+            "mrlammps": __version__,
+            "physics_version": PHYSICS_VERSION,
+            "deck_sha256": deck.sha256,
+            "seed": scene.system.seed,
+            "integrator": deck.integrator,
+            "plugin": deck.plugin_path,
+            "started": started,
+            "wall_s": outcome.wall_s,
+            "steps": outcome.steps_done,
+            "steps_per_s": steps_per_s,
+            "environment": describe_environment(),
+        },
+        "files": {
+            "deck": "in.lammps",
+            "log": LOG_FILE,
+            "timeseries": [TIMESERIES_FILE, "timeseries.parquet"],
+            "dump": DUMP_FILE if deck.dump_every else None,
+        },
+    }
+    _atomic_write(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
+    return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame)
+
+
+def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:
+    notes = [plugin_note]
+    if "vdw" in deck.contributions:
+        notes.append(
+            f"van der Waals evaluated at max(r, {scene.run.vdw_min_separation_d} d) and cut off at "
+            f"{scene.run.vdw_cutoff_d} d"
+        )
+    if "magnetic" in deck.contributions:
+        notes.append(
+            f"dipoles: style {scene.dipole.style!r}, cut-off {scene.dipole.cutoff_d} d, multibody correction "
+            + ("on" if scene.field.multibody_correction else "off")
+            + "; the magnetic energy excludes c_m"
+        )
+    if scene.run.timestep_s != "auto" and deck.timestep.dt_s > deck.timestep.bound_s:
+        notes.append(
+            f"WARNING: run.timestep_s = {deck.timestep.dt_s:.3g} s exceeds the stability bound "
+            f"{deck.timestep.bound_s:.3g} s ({deck.timestep.limited_by})"
+        )
+    if reached < scene.average_from:
+        notes.append("the run stopped before the averaging window: no steady-state values")
+    return notes
+
+
+def report(result: RunResult) -> str:
+    s = result.summary
+    lines = [f"run {result.run_dir}: {s['status']}"]
+    if s.get("error"):
+        lines.append(f"  {s['error']}")
+    if s["steady_state"]:
+        lo, hi = s["averaging_window_s"]
+        lines.append(f"steady state over {lo * 1e3:.3g}-{hi * 1e3:.3g} ms (mean ± blocked standard error):")
+        lines.append(format_table(s["steady_state"], s["contributions"]))
+        h = s["headline"]
+        if h:
+            lines.append(f"headline shear stress tau_plate = {h['tau_plate_Pa']:.4g} ± {h['tau_plate_sem_Pa']:.2g} Pa")
+    prov = s["provenance"]
+    lines.append(
+        f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), "
+        f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})"
+    )
+    for note in s["notes"]:
+        lines.append(f"note: {note}")
+    return "\n".join(lines)
