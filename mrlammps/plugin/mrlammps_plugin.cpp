@@ -1,0 +1,501 @@
+/* mrlammps LAMMPS plugin: overdamped integrator under shear, point-dipole pair
+   with multibody correction, and a compute exposing its full 3x3 virial.
+
+   Styles (LAMMPS reduced units, atom_style hybrid sphere dipole):
+     fix ID group mr/overdamped XI XIR ROT          ROT = overdamped | none
+     pair_style mr/dipole CUTOFF
+     pair_coeff * * CM [CUTOFF]                      CM = 0 | 1
+     compute ID all mr/dipole/virial                 global vector of 9
+
+   Built by mrlammps/plugin.py against the headers shipped in the PyPI wheel,
+   which lacks lammpsplugin.h and version.h: the plugin ABI is declared here
+   (layout of src/lammpsplugin.h, LAMMPS 22 Jul 2025) and the version string is
+   taken from the running instance. */
+
+#include "atom.h"
+#include "comm.h"
+#include "compute.h"
+#include "domain.h"
+#include "error.h"
+#include "fix.h"
+#include "force.h"
+#include "lammps.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "pair.h"
+#include "update.h"
+#include "utils.h"
+
+#include <cmath>
+#include <cstring>
+#include <mpi.h>
+
+extern "C" {
+typedef void *(lammpsplugin_factory1)(void *);
+typedef void *(lammpsplugin_factory2)(void *, int, char **);
+typedef struct {
+  const char *version;
+  const char *style;
+  const char *name;
+  const char *info;
+  const char *author;
+  union {
+    lammpsplugin_factory1 *v1;
+    lammpsplugin_factory2 *v2;
+  } creator;
+  void *handle;
+} lammpsplugin_t;
+typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
+void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
+}
+
+using namespace LAMMPS_NS;
+using namespace FixConst;
+
+namespace {
+
+/* ======================================================================
+   fix mr/overdamped XI XIR ROT
+   ====================================================================== */
+
+class FixMrOverdamped : public Fix {
+ public:
+  FixMrOverdamped(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
+  {
+    if (narg != 6)
+      error->all(FLERR, "Illegal fix mr/overdamped command: expected 'fix ID group "
+                        "mr/overdamped XI XIR overdamped|none'");
+    xi = utils::numeric(FLERR, arg[3], false, lmp);
+    xir = utils::numeric(FLERR, arg[4], false, lmp);
+    if (!(xi > 0.0)) error->all(FLERR, "Fix mr/overdamped: XI must be > 0 (got {})", arg[3]);
+    if (!(xir > 0.0)) error->all(FLERR, "Fix mr/overdamped: XIR must be > 0 (got {})", arg[4]);
+    if (strcmp(arg[5], "overdamped") == 0)
+      rotate = 1;
+    else if (strcmp(arg[5], "none") == 0)
+      rotate = 0;
+    else
+      error->all(FLERR, "Fix mr/overdamped: ROT must be 'overdamped' or 'none' (got '{}')",
+                 arg[5]);
+    if (rotate && (!atom->omega_flag || !atom->torque_flag))
+      error->all(FLERR, "Fix mr/overdamped rotation needs omega and torque (atom_style sphere)");
+    time_integrate = 1;
+  }
+
+  int setmask() override { return INITIAL_INTEGRATE; }
+
+  void init() override
+  {
+    if (domain->deform_flag && !domain->deform_vremap)
+      error->warning(FLERR, "Fix mr/overdamped adds the streaming velocity itself: "
+                            "fix deform should use 'remap v', not 'remap x'");
+  }
+
+  /* Setup runs after the setup force evaluation at unchanged positions (every
+     `run` chunk). We set v and omega there from those forces but do not move
+     atoms. This never feeds the granular tangential history: granular does not
+     update its history during setup, and initial_integrate of the next step
+     recomputes exactly the same v/omega (same x, same f, same box) before the
+     first force evaluation that does. Setting them here only makes the
+     velocities seen by output at the setup step the ones that will move the
+     atoms in the next step; the setup force evaluation itself saw the v/omega
+     that moved the atoms into their current positions (as in a continuous run),
+     because Fix::setup is called after it. */
+  void setup(int) override { set_velocities(); }
+
+  /* Explicit Euler: f (and torque) are from the force evaluation at the current
+     positions; v and omega set here are the ones that move the atoms during this
+     step, so the granular history (xi += v_rel dt, in the next force evaluation)
+     integrates exactly the displacement the atoms made. */
+  void initial_integrate(int) override
+  {
+    set_velocities();
+    const double dt = update->dt;
+    double **x = atom->x;
+    double **v = atom->v;
+    const int *mask = atom->mask;
+    const int nlocal = atom->nlocal;
+    for (int i = 0; i < nlocal; i++) {
+      if (!(mask[i] & groupbit)) continue;
+      x[i][0] += v[i][0] * dt;
+      x[i][1] += v[i][1] * dt;
+      x[i][2] += v[i][2] * dt;
+    }
+    // orientations (atom->mu) are deliberately never touched: moments stay on the field
+  }
+
+ private:
+  double xi, xir;
+  int rotate;
+
+  void set_velocities()
+  {
+    double **x = atom->x;
+    double **v = atom->v;
+    double **f = atom->f;
+    const int *mask = atom->mask;
+    const int nlocal = atom->nlocal;
+    const double *h_rate = domain->h_rate;
+    const double *h_ratelo = domain->h_ratelo;
+    const double inv_xi = 1.0 / xi;
+    double lamda[3];
+
+    // streaming velocity u = h_rate . lamda + h_ratelo, as fix nvt/sllod builds vstream:
+    // it matches the velocity shift fix deform 'remap v' applies across periodic images
+    for (int i = 0; i < nlocal; i++) {
+      if (!(mask[i] & groupbit)) continue;
+      domain->x2lamda(x[i], lamda);
+      const double ux = h_rate[0] * lamda[0] + h_rate[5] * lamda[1] + h_rate[4] * lamda[2] +
+          h_ratelo[0];
+      const double uy = h_rate[1] * lamda[1] + h_rate[3] * lamda[2] + h_ratelo[1];
+      const double uz = h_rate[2] * lamda[2] + h_ratelo[2];
+      v[i][0] = ux + f[i][0] * inv_xi;
+      v[i][1] = uy + f[i][1] * inv_xi;
+      v[i][2] = uz + f[i][2] * inv_xi;
+    }
+
+    double **omega = atom->omega;
+    if (!omega) return;
+    if (rotate) {
+      // omega_flow = half the vorticity of u
+      const double wx = -0.5 * h_rate[3] / domain->zprd;
+      const double wy = 0.5 * h_rate[4] / domain->zprd;
+      const double wz = -0.5 * h_rate[5] / domain->yprd;
+      double **torque = atom->torque;
+      const double inv_xir = 1.0 / xir;
+      for (int i = 0; i < nlocal; i++) {
+        if (!(mask[i] & groupbit)) continue;
+        omega[i][0] = wx + torque[i][0] * inv_xir;
+        omega[i][1] = wy + torque[i][1] * inv_xir;
+        omega[i][2] = wz + torque[i][2] * inv_xir;
+      }
+    } else {
+      for (int i = 0; i < nlocal; i++) {
+        if (!(mask[i] & groupbit)) continue;
+        omega[i][0] = omega[i][1] = omega[i][2] = 0.0;
+      }
+    }
+  }
+};
+
+/* ======================================================================
+   pair_style mr/dipole CUTOFF ; pair_coeff * * CM [CUTOFF]
+   ====================================================================== */
+
+class PairMrDipole : public Pair {
+ public:
+  double virial9[9];    // full pair virial sum del_a F_b (del = xi - xj), row-major
+
+  PairMrDipole(LAMMPS *lmp) : Pair(lmp)
+  {
+    // single() exists only so compute pair/local works on a hybrid/overlay that
+    // contains this style; see single() below
+    single_enable = 1;
+    restartinfo = 0;
+    writedata = 0;
+    cut_global = 0.0;
+    cut = nullptr;
+    cm = nullptr;
+    for (double &w : virial9) w = 0.0;
+  }
+
+  ~PairMrDipole() override
+  {
+    if (allocated) {
+      memory->destroy(setflag);
+      memory->destroy(cutsq);
+      memory->destroy(cut);
+      memory->destroy(cm);
+    }
+  }
+
+  void compute(int eflag, int vflag) override
+  {
+    ev_init(eflag, vflag);
+    for (double &w : virial9) w = 0.0;
+
+    double **x = atom->x;
+    double **f = atom->f;
+    double **mu = atom->mu;
+    const double *radius = atom->radius;
+    const int *type = atom->type;
+    const int nlocal = atom->nlocal;
+    const int newton_pair = force->newton_pair;
+    const double qqrd2e = force->qqrd2e;
+
+    const int inum = list->inum;
+    const int *ilist = list->ilist;
+    const int *numneigh = list->numneigh;
+    int **firstneigh = list->firstneigh;
+
+    for (int ii = 0; ii < inum; ii++) {
+      const int i = ilist[ii];
+      const int itype = type[i];
+      const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
+      const double mix = mu[i][0], miy = mu[i][1], miz = mu[i][2];
+      const int *jlist = firstneigh[i];
+      const int jnum = numneigh[i];
+      double fxi = 0.0, fyi = 0.0, fzi = 0.0;
+
+      for (int jj = 0; jj < jnum; jj++) {
+        const int j = jlist[jj] & NEIGHMASK;
+        const int jtype = type[j];
+        // del = x_i - x_j (LAMMPS convention); n = unit vector from i to j = -del/r
+        const double delx = xtmp - x[j][0];
+        const double dely = ytmp - x[j][1];
+        const double delz = ztmp - x[j][2];
+        const double rsq = delx * delx + dely * dely + delz * delz;
+        if (rsq >= cutsq[itype][jtype] || rsq == 0.0) continue;
+
+        const double r = sqrt(rsq);
+        const double rinv = 1.0 / r;
+        const double nx = -delx * rinv, ny = -dely * rinv, nz = -delz * rinv;
+        const double mjx = mu[j][0], mjy = mu[j][1], mjz = mu[j][2];
+        const double mimj = mix * mjx + miy * mjy + miz * mjz;
+        const double min = mix * nx + miy * ny + miz * nz;
+        const double mjn = mjx * nx + mjy * ny + mjz * nz;
+
+        double c = 1.0;
+        if (cm[itype][jtype] != 0.0) {
+          const double d = radius[i] + radius[j];
+          if (r <= 1.5 * d) {
+            // angle between pair axis and field axis z, folded into [0, 90] deg
+            double cz = fabs(nz);
+            if (cz > 1.0) cz = 1.0;
+            const double theta = acos(cz) * (180.0 / M_PI);
+            const double s = 3.0 - 2.0 * r / d;
+            c = 1.0 + s * s * (0.6017 / (1.0 + exp((theta - 34.55) / 12.52)) - 0.2279);
+          }
+        }
+
+        const double r4inv = rinv * rinv * rinv * rinv;
+        const double pre = 3.0 * qqrd2e * r4inv * c;
+        const double a = -mimj + 5.0 * min * mjn;
+        const double fx = pre * (a * nx - min * mjx - mjn * mix);
+        const double fy = pre * (a * ny - min * mjy - mjn * miy);
+        const double fz = pre * (a * nz - min * mjz - mjn * miz);
+
+        fxi += fx;
+        fyi += fy;
+        fzi += fz;
+        if (newton_pair || j < nlocal) {
+          f[j][0] -= fx;
+          f[j][1] -= fy;
+          f[j][2] -= fz;
+        }
+
+        // full non-symmetric virial, weighted as ev_tally_xyz weights the global one
+        double wgt = 1.0;
+        if (!newton_pair) wgt = 0.5 * ((i < nlocal) + (j < nlocal));
+        const double dl[3] = {delx, dely, delz};
+        const double ff[3] = {fx, fy, fz};
+        for (int p = 0; p < 3; p++)
+          for (int q = 0; q < 3; q++) virial9[3 * p + q] += wgt * dl[p] * ff[q];
+
+        if (evflag) {
+          double evdwl = 0.0;
+          if (eflag) evdwl = qqrd2e * (mimj - 3.0 * min * mjn) * rinv * rinv * rinv;
+          ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, fx, fy, fz, delx, dely, delz);
+        }
+      }
+      f[i][0] += fxi;
+      f[i][1] += fyi;
+      f[i][2] += fzi;
+    }
+    // no torques: moments are held along the field by construction
+    if (vflag_fdotr) virial_fdotr_compute();
+  }
+
+  void settings(int narg, char **arg) override
+  {
+    if (narg != 1) error->all(FLERR, "Illegal pair_style mr/dipole command: expected CUTOFF");
+    cut_global = utils::numeric(FLERR, arg[0], false, lmp);
+    if (!(cut_global > 0.0)) error->all(FLERR, "Pair mr/dipole: CUTOFF must be > 0");
+    if (allocated) {
+      for (int i = 1; i <= atom->ntypes; i++)
+        for (int j = i; j <= atom->ntypes; j++)
+          if (setflag[i][j]) cut[i][j] = cut_global;
+    }
+  }
+
+  void coeff(int narg, char **arg) override
+  {
+    if (narg < 3 || narg > 4)
+      error->all(FLERR, "Incorrect args for pair coefficients: pair_coeff I J CM [CUTOFF]");
+    if (!allocated) allocate();
+    int ilo, ihi, jlo, jhi;
+    utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+    utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+    const int cmflag = utils::inumeric(FLERR, arg[2], false, lmp);
+    if (cmflag != 0 && cmflag != 1) error->all(FLERR, "Pair mr/dipole: CM must be 0 or 1");
+    double cut_one = cut_global;
+    if (narg == 4) cut_one = utils::numeric(FLERR, arg[3], false, lmp);
+    if (!(cut_one > 0.0)) error->all(FLERR, "Pair mr/dipole: cutoff must be > 0");
+    int count = 0;
+    for (int i = ilo; i <= ihi; i++)
+      for (int j = MAX(jlo, i); j <= jhi; j++) {
+        cm[i][j] = cmflag;
+        cut[i][j] = cut_one;
+        setflag[i][j] = 1;
+        count++;
+      }
+    if (count == 0) error->all(FLERR, "Incorrect args for pair coefficients");
+  }
+
+  void init_style() override
+  {
+    if (!atom->mu_flag) error->all(FLERR, "Pair mr/dipole requires atom attribute mu (dipole)");
+    if (!atom->radius_flag)
+      error->all(FLERR, "Pair mr/dipole requires atom attribute radius (sphere)");
+    neighbor->add_request(this);
+  }
+
+  double init_one(int i, int j) override
+  {
+    if (setflag[i][j] == 0) {    // trivial mixing
+      cut[i][j] = mix_distance(cut[i][i], cut[j][j]);
+      cm[i][j] = (cm[i][i] != 0.0 || cm[j][j] != 0.0) ? 1.0 : 0.0;
+    }
+    cut[j][i] = cut[i][j];
+    cm[j][i] = cm[i][j];
+    return cut[i][j];
+  }
+
+  /* The dipole force is not central (not along del), so it cannot be written
+     as fforce * del as compute pair/local and the other single() users expect.
+     single() exists only so that compute pair/local (for the contact sub-style)
+     works on a pair_style hybrid/overlay containing this style: it returns zero
+     energy and zero fforce, with no extra values (svector). */
+  double single(int, int, int, int, double, double, double, double &fforce) override
+  {
+    fforce = 0.0;
+    return 0.0;
+  }
+
+  void *extract(const char *str, int &dim) override
+  {
+    if (strcmp(str, "virial9") == 0) {
+      dim = 1;
+      return (void *) virial9;
+    }
+    if (strcmp(str, "cm") == 0) {
+      dim = 2;
+      return (void *) cm;
+    }
+    return nullptr;
+  }
+
+ private:
+  double cut_global;
+  double **cut;
+  double **cm;
+
+  void allocate()
+  {
+    allocated = 1;
+    const int np1 = atom->ntypes + 1;
+    memory->create(setflag, np1, np1, "pair:setflag");
+    for (int i = 1; i < np1; i++)
+      for (int j = i; j < np1; j++) setflag[i][j] = 0;
+    memory->create(cutsq, np1, np1, "pair:cutsq");
+    memory->create(cut, np1, np1, "pair:cut");
+    memory->create(cm, np1, np1, "pair:cm");
+    for (int i = 0; i < np1; i++)
+      for (int j = 0; j < np1; j++) cm[i][j] = 0.0;
+  }
+};
+
+/* ======================================================================
+   compute ID group mr/dipole/virial : global vector of 9
+   ====================================================================== */
+
+class ComputeMrDipoleVirial : public Compute {
+ public:
+  ComputeMrDipoleVirial(LAMMPS *lmp, int narg, char **arg) : Compute(lmp, narg, arg)
+  {
+    if (narg != 3) error->all(FLERR, "Illegal compute mr/dipole/virial command: no arguments");
+    vector_flag = 1;
+    size_vector = 9;
+    // The values are the extensive sum over pairs (the caller divides by the
+    // volume), but we flag them intensive so that thermo with 'thermo_modify
+    // norm yes' (the lj default) prints the raw sum instead of sum/N.
+    extvector = 0;
+    // Values are copied from the last force evaluation of mr/dipole, which runs
+    // every step regardless of vflag, so no virial tally needs to be requested.
+    timeflag = 0;
+    vector = new double[9];
+    for (int k = 0; k < 9; k++) vector[k] = 0.0;
+  }
+
+  ~ComputeMrDipoleVirial() override { delete[] vector; }
+
+  void init() override
+  {
+    pair = dynamic_cast<PairMrDipole *>(force->pair_match("mr/dipole", 0, 0));
+    if (!pair)
+      error->all(FLERR, "Compute mr/dipole/virial requires pair style mr/dipole "
+                        "(alone or inside hybrid/overlay)");
+  }
+
+  void compute_vector() override
+  {
+    invoked_vector = update->ntimestep;
+    if (!pair) init();
+    MPI_Allreduce(pair->virial9, vector, 9, MPI_DOUBLE, MPI_SUM, world);
+  }
+
+ private:
+  PairMrDipole *pair = nullptr;
+};
+
+/* ====================================================================== */
+
+Pair *pair_creator(LAMMPS *lmp)
+{
+  return new PairMrDipole(lmp);
+}
+Fix *fix_creator(LAMMPS *lmp, int narg, char **arg)
+{
+  return new FixMrOverdamped(lmp, narg, arg);
+}
+Compute *compute_creator(LAMMPS *lmp, int narg, char **arg)
+{
+  return new ComputeMrDipoleVirial(lmp, narg, arg);
+}
+
+// LAMMPS keeps a copy of the struct (not of the strings) for the whole process,
+// so the version string must outlive the instance that loaded the plugin.
+char version_buf[64];
+
+}    // namespace
+
+extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
+{
+  auto register_plugin = (lammpsplugin_regfunc) regfunc;
+  strncpy(version_buf, ((LAMMPS *) lmp)->version, sizeof(version_buf) - 1);
+  version_buf[sizeof(version_buf) - 1] = '\0';
+
+  lammpsplugin_t plugin;
+  memset(&plugin, 0, sizeof(plugin));
+  plugin.version = version_buf;
+  plugin.author = "mrlammps";
+  plugin.handle = handle;
+
+  plugin.style = "fix";
+  plugin.name = "mr/overdamped";
+  plugin.info = "mrlammps fix mr/overdamped (overdamped integrator under shear)";
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &fix_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.style = "pair";
+  plugin.name = "mr/dipole";
+  plugin.info = "mrlammps pair mr/dipole (point dipoles with multibody correction)";
+  plugin.creator.v1 = (lammpsplugin_factory1 *) &pair_creator;
+  (*register_plugin)(&plugin, lmp);
+
+  plugin.style = "compute";
+  plugin.name = "mr/dipole/virial";
+  plugin.info = "mrlammps compute mr/dipole/virial (full 3x3 mr/dipole virial)";
+  plugin.creator.v2 = (lammpsplugin_factory2 *) &compute_creator;
+  (*register_plugin)(&plugin, lmp);
+}
