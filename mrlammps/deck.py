@@ -100,10 +100,12 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-def build_deck(scene: Scene, plugin_path: str | Path | None) -> Deck:
+def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -> Deck:
     """Render the deck for ``scene``. ``plugin_path`` is the compiled package plugin, or None
     where it cannot be built (then only what plain LAMMPS can do correctly is allowed).
-    File names in the deck are relative: LAMMPS runs in the directory the deck is written to."""
+    File names in the deck are relative: LAMMPS runs in the directory the deck is written to.
+    ``positions_d``: optional (N, 3) initial positions in units of d, inside the box
+    [0, L)^3, instead of random insertion (tests, prepared configurations)."""
     dv = derive(scene)
     ts = choose_timestep(scene, dv)
     dt_red = ts.dt_s / dv.time_unit
@@ -206,7 +208,20 @@ def build_deck(scene: Scene, plugin_path: str | Path | None) -> Deck:
         if scene.dipole.style == "point":
             thermo_computes.append("c_mag_virial[7]")
 
+    positions = None
+    if positions_d is not None:
+        import numpy as np  # noqa: PLC0415
+
+        arr = np.asarray(positions_d, dtype=float)
+        if arr.shape != (scene.system.n_particles, 3) or not np.isfinite(arr).all():
+            raise DeckError(f"positions_d must be a finite ({scene.system.n_particles}, 3) array, got shape {arr.shape}")
+        if (arr < 0).any() or (arr >= dv.box_edge_red).any():
+            raise DeckError(f"positions_d must lie in [0, {dv.box_edge_red:.6g}) d (the box)")
+        positions = [[_num(c) for c in row] for row in arr]
+
     context = {
+        "positions": positions,
+        "shear": scene.shear.rate_per_s > 0,
         "thermo_computes": thermo_computes,
         "version": __version__,
         "name": scene.name,

@@ -77,6 +77,7 @@ class Sampler:
         self.deck = deck
         self.dv = deck.derived
         self.n = deck.scene.system.n_particles
+        self.gdot_dt = float(deck.context["shear_rate"]) * float(deck.context["dt"])  # tilt strain per step
         mod = lammps_module()
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
@@ -108,7 +109,10 @@ class Sampler:
             else:
                 x = lmp.numpy.extract_atom("x")[: self.n]
                 mu = lmp.numpy.extract_atom("mu")[: self.n, :3]
-                dims = stress.box_dimensions(lx, ly, lz, xy, xz, yz)
+                # Forces of the last step saw the tilt before fix deform's end-of-step update.
+                # (At step 0 the forces come from setup, with the current tilt.)
+                xz_forces = xz - self.gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
+                dims = stress.box_dimensions(lx, ly, lz, xy, xz_forces, yz)
                 tensors["magnetic"] = stress.native_dipole_tensor(
                     scene.dipole.style, x - np.asarray(boxlo), mu, dims, scene.dipole.cutoff_d, volume
                 )

@@ -58,10 +58,10 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None) -> Deck:
+def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None) -> Deck:
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
-    deck = build_deck(scene, plugin_path)
+    deck = build_deck(scene, plugin_path, positions_d)
     deck.write(run_dir)
     _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
     return deck
@@ -101,9 +101,11 @@ def run_scene(
     *,
     progress: bool = False,
     plugin_path: str | None | bool = True,
+    positions_d=None,
 ) -> RunResult:
     """Run one scene into ``run_dir`` and write timeseries.csv/.parquet and summary.json.
-    ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path."""
+    ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path.
+    ``positions_d``: optional initial positions (units of d) instead of random insertion."""
     run_dir = Path(run_dir)
     if plugin_path is True:
         plugin_path, plugin_note = resolve_plugin()
@@ -111,7 +113,7 @@ def run_scene(
         plugin_path, plugin_note = None, "plain LAMMPS route (requested)"
     else:
         plugin_note = "package plugin loaded"
-    deck = prepare(scene, run_dir, plugin_path)
+    deck = prepare(scene, run_dir, plugin_path, positions_d)
     bar = _Progress(deck, progress)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     try:

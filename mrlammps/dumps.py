@@ -1,0 +1,51 @@
+"""Reading a run's per-atom dumps with MDAnalysis (positions, forces, dipoles, stress/atom).
+
+The deck dumps unscaled x y z (MDAnalysis 2.11 mishandles scaled coordinates with a
+nonzero box origin and image unwrapping in tilted boxes; LAMMPS-NOTES.md) at %.12g, in
+reduced units (length d). Per-atom stress from `compute stress/atom NULL pair` is minus
+the per-atom pressure tensor times volume, symmetric, in LAMMPS's order xx yy zz xy xz yz.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+STRESS_COLUMNS = [f"c_atom_stress[{k}]" for k in range(1, 7)]
+COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+def open_dump(run_dir: str | Path):
+    """MDAnalysis Universe of the run's dump, extra per-atom columns in ``ts.data``."""
+    import MDAnalysis as mda  # noqa: PLC0415
+
+    path = Path(run_dir) / "dump.lammpstrj"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: this run wrote no dump (run.dump_frames = 0?)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # masses guessed, dt unknown: neither is used
+        return mda.Universe(str(path), format="LAMMPSDUMP", additional_columns=True)
+
+
+def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
+    """Per frame: -(sum over atoms of stress/atom) / V, in Pa, i.e. the symmetric pair
+    virial W (xx yy zz xy xz yz; xy/xz/yz as LAMMPS tallies them: sum dx Fy, dx Fz, dy Fz)."""
+    from MDAnalysis.lib.mdamath import box_volume  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    stress_pa = summary["units"]["stress_Pa"]
+    dt_s = summary["timestep"]["dt_s"]
+    u = open_dump(run_dir)
+    rows = []
+    for ts in u.trajectory:
+        volume = box_volume(ts.dimensions)
+        sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]
+        row = {"step": int(ts.data["step"]), "time_s": int(ts.data["step"]) * dt_s}
+        row.update({f"W_{c}_Pa": -s / volume * stress_pa for c, s in zip(COMPONENTS, sums)})
+        rows.append(row)
+    return pd.DataFrame(rows)

@@ -1,0 +1,124 @@
+"""Scene validation: every bad input gets a clear error naming the field, before LAMMPS starts."""
+
+import subprocess
+import sys
+
+import pytest
+
+from mrlammps.cli import main
+from mrlammps.scene import Scene, SceneError, apply_overrides, load_scene, scene_from_dict
+
+
+def problems_of(data):
+    with pytest.raises(SceneError) as info:
+        scene_from_dict(data)
+    return info.value.problems
+
+
+def test_default_scene_is_valid_and_real_physics():
+    scene = load_scene()
+    assert scene.has_dipoles and scene.friction.mu > 0 and scene.material.hamaker_J > 0
+    assert scene.kinetics.rotation == "overdamped" and scene.field.multibody_correction
+
+
+def test_every_problem_is_listed_at_once_with_field_value_and_range():
+    probs = problems_of(
+        {
+            "material": {"diameter_m": -3, "youngs_modulus": 5},
+            "friction": {"mu": 20},
+            "dipole": {"style": "fancy"},
+        }
+    )
+    text = "\n".join(probs)
+    assert len(probs) == 4, text
+    assert "material.diameter_m = -3" in text and "1e-09" in text
+    assert "material.youngs_modulus: unknown key" in text
+    assert "friction.mu = 20" in text and "10" in text
+    assert "dipole.style = 'fancy'" in text and "'point'" in text
+
+
+def test_cross_field_checks():
+    text = "\n".join(problems_of({"system": {"volume_fraction": 0.45}}))
+    assert "system.volume_fraction = 0.45" in text and "(0, 0.3]" in text
+    text = "\n".join(problems_of({"system": {"n_particles": 10}}))
+    assert "box of" in text and "interaction range" in text
+    text = "\n".join(problems_of({"run": {"time_s": 0.01, "average_from_s": 0.02}}))
+    assert "run.average_from_s" in text
+
+
+def test_unimplemented_choices_are_refused_not_ignored():
+    for override, phrase in [
+        ({"field": {"magnetization": "langevin"}}, "Langevin"),
+        ({"field": {"mutual_induction": True}}, "mutual induction"),
+        ({"friction": {"spring": "per-step"}}, "per-step"),
+        ({"kinetics": {"normal_force_cap": 10}}, "normal-force cap"),
+    ]:
+        text = "\n".join(problems_of(override))
+        assert phrase in text and "not implemented" in text, text
+
+
+def test_native_dipole_styles_refuse_what_they_cannot_do():
+    text = "\n".join(problems_of({"dipole": {"style": "sf"}}))
+    assert "multibody correction" in text and "torques" in text
+    ok = scene_from_dict(
+        {"dipole": {"style": "sf"}, "field": {"multibody_correction": False}, "kinetics": {"rotation": "none"}}
+    )
+    assert ok.dipole.style == "sf"
+    text = "\n".join(problems_of({"dipole": {"style": "cut"}, "field": {"multibody_correction": False},
+                                   "kinetics": {"rotation": "none"}}))
+    assert "single()" in text
+
+
+def test_presets_fill_material_and_friction_unless_given():
+    s = scene_from_dict({"material": {"preset": "Fe3O4@SiO2"}})
+    assert s.material.diameter_m == 280e-9 and s.material.youngs_modulus_Pa == 70e9
+    assert s.friction.mu == 0.227
+    s = scene_from_dict({"material": {"preset": "Fe3O4@SiO2", "youngs_modulus_Pa": 5e9}, "friction": {"mu": 1.0}})
+    assert s.material.youngs_modulus_Pa == 5e9 and s.friction.mu == 1.0
+
+
+def test_overrides_are_typed_and_checked():
+    data = apply_overrides({}, ["friction.mu=2.5", "field.H_kA_per_m=171", "kinetics.rotation=none"])
+    s = scene_from_dict(data)
+    assert s.friction.mu == 2.5 and s.field.H_kA_per_m == 171 and s.kinetics.rotation == "none"
+    with pytest.raises(SceneError):
+        apply_overrides({}, ["friction.mu"])
+
+
+def test_names_cannot_smuggle_lammps_commands():
+    text = "\n".join(problems_of({"name": "x\nshell rm -rf /"}))
+    assert "name" in text
+
+
+def test_resolved_scene_round_trips_through_toml(tmp_path):
+    from mrlammps.tomlio import dumps_toml
+
+    s = load_scene(overrides=["friction.mu=1.5"])
+    path = tmp_path / "s.toml"
+    path.write_text(dumps_toml(s.resolved()))
+    again = load_scene(path)
+    assert again == s and again.content_hash() == s.content_hash()
+
+
+def test_validate_command_exits_2_and_no_run_starts(tmp_path, capsys):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[friction]\nmu = -1\n[material]\nE = 3\n")
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "friction.mu = -1" in err and "material.E: unknown key" in err
+    out = tmp_path / "run"
+    assert main(["run", str(bad), "-o", str(out), "--quiet"]) == 2
+    assert not out.exists()
+
+
+def test_console_script_reports_toml_syntax_errors(tmp_path):
+    bad = tmp_path / "broken.toml"
+    bad.write_text("[friction\nmu = 1\n")
+    proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "validate", str(bad)], capture_output=True, text=True)
+    assert proc.returncode == 2 and "not valid TOML" in proc.stderr
+
+
+def test_scene_defaults_match_model_md():
+    s = Scene()
+    assert s.material.asperity_height_d == 0.01 and s.fluid.viscosity_Pa_s == 0.1
+    assert s.run.vdw_min_separation_d == 1.01 and s.friction.spring == "accumulated"
