@@ -42,6 +42,7 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     dt_s = summary["timestep"]["dt_s"]
     u = open_dump(run_dir)
     rows = []
+    warnings.filterwarnings("ignore", message="Reader has no dt information")
     for ts in u.trajectory:
         volume = box_volume(ts.dimensions)
         sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]

@@ -163,7 +163,7 @@ def _check_health(lmp, row: dict[str, float], deck: Deck, n: int) -> None:
         raise SimulationFailed(
             "positions or forces became NaN/inf",
             f"The explicit integration diverged: reduce {dt_note}, e.g. run.timestep_s = "
-            f"{deck.timestep.bound_s / 4:.3g}.",
+            f"{deck.timestep.bound_s / 2:.3g}.",
             step,
         )
     if not all(math.isfinite(v) for v in row.values()):
@@ -173,13 +173,13 @@ def _check_health(lmp, row: dict[str, float], deck: Deck, n: int) -> None:
             f"runaway overlap: two spheres overlap by {row['max_overlap_d']:.3f} d "
             f"(limit {RUNAWAY_OVERLAP_D} d)",
             f"Contacts are too soft for the forces or {dt_note} is too large: reduce run.timestep_s "
-            f"(try {deck.timestep.bound_s / 4:.3g}) or raise material.youngs_modulus_Pa / asperity_height_d.",
+            f"(try {deck.timestep.bound_s / 2:.3g}) or raise material.youngs_modulus_Pa / asperity_height_d.",
             step,
         )
 
 
 def _explain_lammps_error(message: str, deck: Deck) -> tuple[str, str]:
-    dt = f"run.timestep_s (now {deck.timestep.dt_s:.3g} s; try {deck.timestep.bound_s / 4:.3g})"
+    dt = f"run.timestep_s (now {deck.timestep.dt_s:.3g} s; try {deck.timestep.bound_s / 2:.3g})"
     if "table inner cutoff" in message:
         return (
             "two spheres came closer than 0.5 d (the van der Waals table's inner end)",

@@ -1,0 +1,102 @@
+"""End-to-end runs through the package: files on disk, summary, dumps, failure handling."""
+
+import json
+
+import numpy as np
+import pytest
+
+from mrlammps.cli import main
+from mrlammps.dumps import open_dump, per_atom_stress_totals
+from mrlammps.results import blocked_standard_error, read_timeseries
+from mrlammps.scene import load_scene
+from mrlammps.simulation import run_scene
+
+SMALL = ["system.n_particles=150", "run.time_s=0.002", "run.dump_frames=4"]
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "a"
+    assert main(["run", "-o", str(out), "--quiet", *sum((["--set", s] for s in SMALL), [])]) == 0
+    return out
+
+
+def test_run_directory_holds_every_promised_file(small_run):
+    for name in ["scene.toml", "in.lammps", "vdw.table", "log.lammps", "timeseries.csv",
+                 "timeseries.parquet", "dump.lammpstrj", "summary.json"]:
+        assert (small_run / name).is_file(), name
+    summary = json.loads((small_run / "summary.json").read_text())
+    assert summary["status"] == "completed"
+    assert summary["contributions"] == ["magnetic", "vdw", "normal", "tangential"]
+    prov = summary["provenance"]
+    assert prov["integrator"] == "plugin" and prov["seed"] == 2020 and prov["steps_per_s"] > 0
+    assert len(prov["deck_sha256"]) == 64
+    ss = summary["steady_state"]
+    for kind in ("plate", "xz", "paper"):
+        for c in summary["contributions"] + ["total"]:
+            entry = ss[f"tau_{kind}_{c}_Pa"]
+            assert np.isfinite(entry["mean"]) and entry["sem"] >= 0
+    # The total is the sum of its parts.
+    parts = sum(ss[f"tau_plate_{c}_Pa"]["mean"] for c in summary["contributions"])
+    assert parts == pytest.approx(ss["tau_plate_total_Pa"]["mean"], rel=1e-9)
+
+
+def test_the_deck_is_the_one_that_ran_and_says_what_it_does(small_run):
+    deck = (small_run / "in.lammps").read_text()
+    assert "plugin          load" in deck and "mr/overdamped" in deck and "deform 1 xz erate" in deck
+    assert "remap v" in deck and "granular hertz" in deck and "tangential mindlin" in deck
+    assert deck.rstrip().splitlines()[-1].startswith("run ")
+    log = (small_run / "log.lammps").read_text()
+    assert "ERROR" not in log
+
+
+def test_per_atom_stress_sums_to_the_pair_virial(small_run):
+    """sum_i stress/atom / V (from the dump, read with MDAnalysis) = the run's pair virial."""
+    dump = per_atom_stress_totals(small_run)
+    series = read_timeseries(small_run)
+    merged = dump.merge(series, on="step")
+    assert len(merged) >= 3
+    scale = np.abs(merged["W_xx_total_Pa"]).max()
+    np.testing.assert_allclose(merged["W_xx_Pa"], merged["W_xx_total_Pa"], atol=1e-6 * scale)
+    np.testing.assert_allclose(merged["W_zz_Pa"], merged["W_zz_total_Pa"], atol=1e-6 * scale)
+    # LAMMPS's xz entry is sum dx F_z: minus the tau_xz number.
+    np.testing.assert_allclose(merged["W_xz_Pa"], -merged["tau_xz_total_Pa"], atol=1e-6 * scale)
+
+
+def test_dump_is_readable_by_mdanalysis_with_the_sheared_box(small_run):
+    u = open_dump(small_run)
+    assert u.atoms.n_atoms == 150
+    ts = u.trajectory[-1]
+    assert {"mux", "muy", "muz", "omegay", "c_atom_stress[5]"} <= set(ts.data)
+    assert np.allclose(ts.data["muz"], ts.data["muz"][0]) and np.allclose(ts.data["mux"], 0)
+    assert ts.has_forces
+    # The box tilts as the strain grows (gamma = xz / Lz), so the cell is no longer orthogonal.
+    assert ts.dimensions[4] != pytest.approx(90.0)
+
+
+def test_blocked_standard_error_exceeds_naive_for_correlated_data():
+    rng = np.random.default_rng(1)
+    x = np.repeat(rng.normal(size=64), 16)  # correlation length 16 samples
+    sem, _ = blocked_standard_error(x)
+    naive = x.std(ddof=1) / np.sqrt(len(x))
+    assert sem > 2.5 * naive
+    assert sem == pytest.approx(1 / np.sqrt(64), rel=0.4)
+
+
+def test_blow_up_stops_with_a_diagnostic_and_keeps_the_data(tmp_path):
+    scene = load_scene(overrides=["system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0",
+                                  "run.timestep_s=2e-5"])
+    result = run_scene(scene, tmp_path / "boom")
+    assert result.status == "failed"
+    msg = result.summary["error"]
+    assert "timestep" in msg and "reduce" in msg.lower()
+    assert (tmp_path / "boom" / "timeseries.csv").read_text().count("\n") >= 2
+    assert json.loads((tmp_path / "boom" / "summary.json").read_text())["status"] == "failed"
+
+
+def test_plain_lammps_route_runs_without_the_plugin(tmp_path):
+    scene = load_scene(overrides=SMALL[:2] + ["run.dump_frames=0", "dipole.style='sf'",
+                                              "field.multibody_correction=false", "kinetics.rotation='none'"])
+    result = run_scene(scene, tmp_path / "plain", plugin_path=False)
+    assert result.ok and result.summary["provenance"]["integrator"] == "fix-move"
+    assert "fix             kinetics all move variable" in (tmp_path / "plain" / "in.lammps").read_text()
