@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -78,11 +77,12 @@ class Deck:
 
 
 def template_dir() -> Path:
-    """templates/ of a source checkout, else the copy installed as mrlammps.templates."""
-    source_tree = Path(__file__).resolve().parent.parent / "templates"
-    if source_tree.is_dir() and (source_tree.parent / "pyproject.toml").is_file():
+    """templates/ of a source checkout, else the copy installed as mrlammps/templates."""
+    here = Path(__file__).resolve().parent
+    source_tree = here.parent / "templates"
+    if source_tree.is_dir() and (here.parent / "pyproject.toml").is_file():
         return source_tree
-    return Path(str(resources.files("mrlammps.templates")))
+    return here / "templates"
 
 
 def _environment() -> jinja2.Environment:

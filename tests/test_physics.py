@@ -246,6 +246,10 @@ def test_stuck_dimer_friction_force(make_scene, live_deck, lmp_consts, straddle)
         f"{ft_top[0]:.5e} N, expected -xi gdot dz/2 = {expected:.5e} N"
     )
     assert abs(ft_top[1]) < 1e-3 * abs(expected) and abs(ft_top[2]) < 0.05 * abs(expected)
+    # (Inside the box F_t is 0.9 % below -xi gdot dz/2: the stuck spring's own stretch,
+    # ~5e-5 d, tilts the dimer so that the normal and magnetic forces carry the rest of the
+    # x-force balance. Through the boundary the one-step tilt lag of fix deform reduces
+    # that tilt and F_t is 0.2 % below.)
 
 
 @pytest.mark.parametrize("straddle", [False, True], ids=["inside", "straddling"])
@@ -364,9 +368,8 @@ def hand_pair_sums(pos_d, L_d, scene):
 
 
 def test_static_tilted_chain_stress(make_scene, tmp_path, plugin_path):
-    n, L_target = 18, None
-    spacing_target = 0.995
-    L_target = n * spacing_target / math.sqrt(10)  # 5.664 d
+    n = 18
+    L_target = n * 0.995 / math.sqrt(10)  # 5.664 d: spacing 0.995 d (overlap 0.005 d)
     phi = n * (math.pi / 6) / L_target**3
     scene = make_scene(
         {

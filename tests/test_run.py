@@ -100,3 +100,18 @@ def test_plain_lammps_route_runs_without_the_plugin(tmp_path):
     result = run_scene(scene, tmp_path / "plain", plugin_path=False)
     assert result.ok and result.summary["provenance"]["integrator"] == "fix-move"
     assert "fix             kinetics all move variable" in (tmp_path / "plain" / "in.lammps").read_text()
+
+
+def test_installed_package_renders_outside_the_source_tree(tmp_path):
+    """The installed copy (not this checkout) must find its templates and scenes."""
+    import subprocess
+    import sys
+
+    probe = subprocess.run([sys.executable, "-c", "import mrlammps, sys; print(mrlammps.__file__)"],
+                           cwd=tmp_path, capture_output=True, text=True)
+    if probe.returncode != 0:
+        pytest.skip("mrlammps is not installed in this environment (source checkout only)")
+    proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "render", "-o", str(tmp_path / "deck"),
+                           "--set", "system.n_particles=150"], cwd=tmp_path, capture_output=True, text=True)
+    assert proc.returncode == 0, proc.stderr
+    assert (tmp_path / "deck" / "in.lammps").read_text().count("pair_coeff") == 3
