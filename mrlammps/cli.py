@@ -38,7 +38,10 @@ def cmd_render(args) -> int:
     scene = _load(args)
     plugin_path, note = resolve_plugin(allow_build=not args.no_plugin)
     out = Path(args.output)
-    deck = prepare(scene, out, plugin_path)
+    try:
+        deck = prepare(scene, out, plugin_path)
+    except DeckError as exc:
+        raise DeckError(f"{exc}. ({note})") from None
     print(f"wrote {out / 'in.lammps'} ({deck.total_steps} steps, dt = {deck.timestep.dt_s:.3g} s; {note})")
     print(f"run it with: cd {out} && lmp -in in.lammps")
     return 0

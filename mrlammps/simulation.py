@@ -18,7 +18,7 @@ from typing import Any
 import pandas as pd
 
 from mrlammps import PHYSICS_VERSION, __version__
-from mrlammps.deck import DUMP_FILE, Deck, build_deck
+from mrlammps.deck import DUMP_FILE, Deck, DeckError, build_deck
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, describe_environment, run_deck
 from mrlammps.results import format_table, headline, steady_state
 from mrlammps.scene import Scene
@@ -113,7 +113,10 @@ def run_scene(
         plugin_path, plugin_note = None, "plain LAMMPS route (requested)"
     else:
         plugin_note = "package plugin loaded"
-    deck = prepare(scene, run_dir, plugin_path, positions_d)
+    try:
+        deck = prepare(scene, run_dir, plugin_path, positions_d)
+    except DeckError as exc:
+        raise DeckError(f"{exc}. ({plugin_note})") from None
     bar = _Progress(deck, progress)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     try:

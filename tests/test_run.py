@@ -115,3 +115,13 @@ def test_installed_package_renders_outside_the_source_tree(tmp_path):
                            "--set", "system.n_particles=150"], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     assert (tmp_path / "deck" / "in.lammps").read_text().count("pair_coeff") == 3
+
+
+def test_without_the_plugin_a_scene_that_needs_it_is_refused_clearly(tmp_path):
+    from mrlammps.deck import DeckError
+
+    with pytest.raises(DeckError) as info:
+        run_scene(load_scene(overrides=SMALL), tmp_path / "x", plugin_path=False)
+    msg = str(info.value)
+    assert "plugin is not available" in msg and "rotation = 'overdamped'" in msg and "'point'" in msg
+    assert not (tmp_path / "x" / "summary.json").exists()
