@@ -114,7 +114,8 @@ def test_installed_package_renders_outside_the_source_tree(tmp_path):
     proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "render", "-o", str(tmp_path / "deck"),
                            "--set", "system.n_particles=150"], cwd=tmp_path, capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    assert (tmp_path / "deck" / "in.lammps").read_text().count("pair_coeff") == 3
+    deck_lines = (tmp_path / "deck" / "in.lammps").read_text().splitlines()
+    assert sum(line.startswith("pair_coeff") for line in deck_lines) == 3
 
 
 def test_without_the_plugin_a_scene_that_needs_it_is_refused_clearly(tmp_path):
