@@ -1,0 +1,603 @@
+"""Microstructure of a run's dump: g(r), contact network, cluster shapes, dip angles and the
+magnetic energy recomputed from a frame (MODEL.md section 4).
+
+Everything works on an MDAnalysis Universe (``mrlammps.dumps.open_dump``) in reduced units
+(length = particle diameter d = 1) in the triclinic LAMMPS box sheared in xz. Pair vectors
+are minimum-imaged in that box, which is exactly the Lees-Edwards image convention (the
+box vector c = (xz, yz, lz) carries the sliding offset), so a cluster that crosses the
+periodic or the sliding boundary is one cluster.
+
+Public API
+----------
+- ``RDF(atomgroup, r_max=4, nbins=160, cone_deg=30)``: g(r), g_parallel (pairs within
+  cone_deg of the field axis z), g_perp (within cone_deg of the xy plane).
+- ``ContactNetwork(atomgroup, tol=0.05)``: contacts r < 1 + tol, contact numbers,
+  clusters, cluster shapes/classes, dip angles, thickness (per frame in ``results``).
+- ``MagneticEnergy(atomgroup, cutoff=4, zeeman=0, moments=None)``: point-dipole energy per
+  particle (reduced units) from mux muy muz.
+- array functions: ``frame_clusters(positions, dims, tol)`` (all of the above for one frame),
+  ``frame_summary``, ``cluster_table``, ``size_distribution``, ``rdf_counts``, ``rdf_norm``,
+  ``cone_fractions``, ``contact_clusters``, ``unwrap_clusters``, ``cluster_shapes``,
+  ``classify_shapes``, ``dip_angles``, ``dipole_energy_per_particle``.
+Percolating clusters (a bond closes a loop through a periodic image: the cluster spans the
+box) are flagged (``percolating``, ``frac_percolating``); their shape is that of one
+unwrapping along the spanning tree. Neighbour searches use one minimum image per pair, so
+r_max and the energy cut-off must not exceed half the box's smallest perpendicular width
+(``RDF`` raises; ``analyze_run`` skips g(r) then).
+- ``analyze_run(run_dir)`` -> DataFrame; writes structure.parquet, structure_summary.json,
+  structure.png. ``snapshot(run_dir, frame=-1, out_png=None)`` -> PNG path.
+- ``write_lammps_dump(path, frames)``: a minimal LAMMPS text dump (tests, benchmark).
+
+Cluster classes (eigenvalues l1 >= l2 >= l3 of the gyration tensor of the cluster, in d^2,
+positions unwrapped along the cluster's bond tree):
+- "single": one particle;
+- elongated clusters, l1 > ELONGATED * l2 (ELONGATED = 4, i.e. length/width > 2):
+  "chain" if sqrt(l2) < THIN_D (0.35 d: one particle thick; a straight single file has
+  l2 = 0, two chains side by side have sqrt(l2) = 0.5), otherwise "thick_chain"
+  (ribbons, l1 >> l2 >> l3, count as thick chains);
+- "plate": not elongated but flat, l2 > FLAT * l3 (FLAT = 4), with at least PLATE_MIN (4)
+  particles (a 3-particle triangle is "compact");
+- "compact": everything else.
+Thickness of a cluster: thickness_d = 1 + 2 sqrt(l2 + l3) (the envelope diameter; exact for
+particles on a ring of radius a around the axis: 1 + 2a; a single file gives 1, a 7-particle
+hexagonal bundle 2.85 against its true envelope 3). Also reported: particles per
+cross-section n_cross = n / sqrt(12 l1 + 1) (exactly 1 for a straight chain of touching
+spheres, 7 for stacked 7-particle hexagons).
+Dip angle: principal axis e1 (eigenvector of l1) oriented with e1_z >= 0, dip_deg =
+atan2(e1_x, e1_z) in degrees (signed, projected on the xz plane; positive when the top of
+the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the 3D angle.
+"""
+
+from __future__ import annotations
+
+import json
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from MDAnalysis.analysis.base import AnalysisBase
+
+from mrlammps.stress import pairs_within, point_dipole_energy
+
+CLASSES = ("single", "chain", "thick_chain", "plate", "compact")
+ELONGATED = 4.0
+THIN_D = 0.35
+FLAT = 4.0
+PLATE_MIN = 4
+CONTACT_TOL = 0.05
+DIP_BINS = np.linspace(-90.0, 90.0, 37)
+MU0 = 4e-7 * np.pi
+CLASS_COLORS = {"single": "0.7", "chain": "tab:blue", "thick_chain": "tab:red",
+                "plate": "tab:green", "compact": "tab:orange"}
+
+
+# ---------------------------------------------------------------------------- geometry
+def _min_image(vectors: np.ndarray, dims: np.ndarray) -> np.ndarray:
+    from MDAnalysis.lib.distances import minimize_vectors  # noqa: PLC0415
+
+    if len(vectors) == 0:
+        return np.zeros((0, 3))
+    return minimize_vectors(np.ascontiguousarray(vectors, dtype=np.float64), dims)
+
+
+def box_volume(dims) -> float:
+    from MDAnalysis.lib.mdamath import box_volume as _bv  # noqa: PLC0415
+
+    return float(_bv(np.asarray(dims, dtype=np.float64)))
+
+
+def max_rdf_range(dims) -> float:
+    """Half the smallest perpendicular width of the (triclinic) box: beyond it one minimum
+    image per pair no longer covers every neighbour."""
+    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+
+    a, b, c = triclinic_vectors(np.asarray(dims, dtype=np.float64))
+    vol = abs(np.dot(a, np.cross(b, c)))
+    widths = [vol / np.linalg.norm(np.cross(b, c)), vol / np.linalg.norm(np.cross(c, a)),
+              vol / np.linalg.norm(np.cross(a, b))]
+    return 0.5 * min(widths)
+
+
+# ---------------------------------------------------------------------------- g(r)
+def rdf_counts(dr: np.ndarray, edges: np.ndarray, cone_deg: float = 30.0):
+    """Histograms of pair distances: all pairs, pairs within cone_deg of z, pairs within
+    cone_deg of the xy plane."""
+    r = np.linalg.norm(dr, axis=1)
+    cos_z = np.abs(dr[:, 2]) / np.where(r > 0, r, 1.0)
+    par = cos_z >= np.cos(np.radians(cone_deg))
+    perp = cos_z <= np.sin(np.radians(cone_deg))
+    return (np.histogram(r, edges)[0], np.histogram(r[par], edges)[0], np.histogram(r[perp], edges)[0])
+
+
+def rdf_norm(n: int, volume: float, edges: np.ndarray) -> np.ndarray:
+    """Ideal-gas pair count per shell: N(N-1)/2 / V * shell volume."""
+    shell = 4.0 / 3.0 * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
+    return 0.5 * n * (n - 1) / volume * shell
+
+
+def cone_fractions(cone_deg: float) -> tuple[float, float]:
+    """Solid-angle fractions: both cones of half-angle cone_deg around +-z (1 - cos),
+    and the band within cone_deg of the xy plane (sin)."""
+    t = np.radians(cone_deg)
+    return 1.0 - np.cos(t), np.sin(t)
+
+
+class RDF(AnalysisBase):
+    """Frame-averaged g(r) (r in d) and its anisotropic parts.
+
+    results: bins (shell centres), edges, rdf, rdf_parallel, rdf_perp, count (all pairs per
+    shell, summed over frames), per_frame (list of g(r) per frame if keep_frames)."""
+
+    def __init__(self, atomgroup, r_max: float = 4.0, nbins: int = 160, cone_deg: float = 30.0,
+                 keep_frames: bool = False, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.r_max, self.nbins, self.cone_deg, self.keep_frames = r_max, nbins, cone_deg, keep_frames
+
+    def _prepare(self):
+        self.edges = np.linspace(0.0, self.r_max, self.nbins + 1)
+        self._counts = np.zeros((3, self.nbins))
+        self._norm = np.zeros(self.nbins)
+        self._frames = []
+
+    def _single_frame(self):
+        dims = self._ts.dimensions
+        if self.r_max > max_rdf_range(dims) + 1e-9:
+            raise ValueError(f"r_max {self.r_max} exceeds half the box width {max_rdf_range(dims):.3g}")
+        _, dr = pairs_within(self._ag.positions, dims, self.r_max)
+        counts = np.array(rdf_counts(dr, self.edges, self.cone_deg), dtype=float)
+        norm = rdf_norm(len(self._ag), box_volume(dims), self.edges)
+        self._counts += counts
+        self._norm += norm
+        if self.keep_frames:
+            self._frames.append(counts[0] / norm)
+
+    def _conclude(self):
+        f_par, f_perp = cone_fractions(self.cone_deg)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.results.rdf = self._counts[0] / self._norm
+            self.results.rdf_parallel = self._counts[1] / (self._norm * f_par)
+            self.results.rdf_perp = self._counts[2] / (self._norm * f_perp)
+        self.results.edges = self.edges
+        self.results.bins = 0.5 * (self.edges[1:] + self.edges[:-1])
+        self.results.count = self._counts[0]
+        self.results.per_frame = self._frames
+
+
+# ---------------------------------------------------------------------------- clusters
+def contact_clusters(n: int, pairs: np.ndarray):
+    """(contact number per particle, cluster label per particle, cluster sizes) of the
+    graph whose edges are ``pairs``."""
+    from scipy.sparse import coo_matrix  # noqa: PLC0415
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    degree = np.bincount(pairs.ravel(), minlength=n)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+    _, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels)
+    return degree, labels, sizes
+
+
+def unwrap_clusters(positions: np.ndarray, dims, pairs: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Positions made contiguous per cluster: walk a spanning tree of each cluster (breadth
+    first from its lowest-index particle) adding minimum-image bond vectors."""
+    from scipy.sparse import coo_matrix  # noqa: PLC0415
+    from scipy.sparse.csgraph import breadth_first_order  # noqa: PLC0415
+
+    pos = np.asarray(positions, dtype=np.float64)
+    n = len(pos)
+    if len(pairs) == 0:
+        return pos.copy()
+    # a virtual node n joined to one root per cluster makes the forest a single tree
+    _, roots = np.unique(labels, return_index=True)
+    rows = np.concatenate([pairs[:, 0], np.full(len(roots), n)])
+    cols = np.concatenate([pairs[:, 1], roots])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+    _, pred = breadth_first_order(graph, n, directed=False, return_predecessors=True)
+    parent = pred[:n].copy()
+    is_root = parent == n
+    parent[is_root] = np.flatnonzero(is_root)
+    offset = _min_image(pos - pos[parent], dims)
+    offset[is_root] = 0.0
+    # pointer jumping: offset becomes the vector from the root to each particle
+    while True:
+        grand = parent[parent]
+        if np.array_equal(grand, parent):
+            break
+        offset = offset + offset[parent]
+        parent = grand
+    return pos[parent] + offset
+
+
+def cluster_shapes(unwrapped: np.ndarray, labels: np.ndarray, sizes: np.ndarray) -> dict:
+    """Per cluster: size, centre, sorted eigenvalues l1 >= l2 >= l3 (d^2), principal axis."""
+    k = len(sizes)
+    w = sizes.astype(float)
+    centre = np.stack([np.bincount(labels, unwrapped[:, a], minlength=k) for a in range(3)], 1) / w[:, None]
+    d = unwrapped - centre[labels]
+    gyr = np.empty((k, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            s = np.bincount(labels, d[:, a] * d[:, b], minlength=k) / w
+            gyr[:, a, b] = gyr[:, b, a] = s
+    evals, evecs = np.linalg.eigh(gyr)  # ascending
+    evals = np.clip(evals[:, ::-1], 0.0, None)
+    axis = evecs[:, :, 2]
+    axis = axis * np.where(axis[:, 2] < 0, -1.0, 1.0)[:, None]
+    return {"size": sizes, "centre": centre, "l": evals, "axis": axis}
+
+
+def classify_shapes(sizes: np.ndarray, l: np.ndarray) -> np.ndarray:
+    """Class name per cluster from sizes and eigenvalues (module docstring thresholds)."""
+    l1, l2, l3 = l[:, 0], l[:, 1], l[:, 2]
+    elongated = l1 > ELONGATED * l2
+    out = np.full(len(sizes), "compact", dtype=object)
+    out[elongated & (np.sqrt(l2) >= THIN_D)] = "thick_chain"
+    out[elongated & (np.sqrt(l2) < THIN_D)] = "chain"
+    out[~elongated & (l2 > FLAT * l3) & (sizes >= PLATE_MIN)] = "plate"
+    out[sizes == 1] = "single"
+    return out
+
+
+def dip_angles(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(signed dip in the xz plane, 3D tilt from z), degrees, of principal axes with e_z >= 0."""
+    dip = np.degrees(np.arctan2(axis[:, 0], axis[:, 2]))
+    tilt = np.degrees(np.arccos(np.clip(axis[:, 2], -1.0, 1.0)))
+    return dip, tilt
+
+
+def frame_clusters(positions: np.ndarray, dims, tol: float = CONTACT_TOL,
+                   pairs: np.ndarray | None = None, dr: np.ndarray | None = None) -> dict:
+    """Contact network and cluster shapes of one frame. ``pairs``/``dr`` (any cutoff
+    >= 1 + tol) may be passed to avoid a second neighbour search."""
+    pos = np.asarray(positions, dtype=np.float64)
+    if pairs is None:
+        pairs, dr = pairs_within(pos, dims, 1.0 + tol)
+    r = np.linalg.norm(dr, axis=1)
+    contacts = pairs[r < 1.0 + tol]
+    degree, labels, sizes = contact_clusters(len(pos), contacts)
+    unwrapped = unwrap_clusters(pos, dims, contacts, labels)
+    shapes = cluster_shapes(unwrapped, labels, sizes)
+    # a bond whose unwrapped vector differs from its minimum image closes a loop through
+    # a periodic image: the cluster percolates (spans the box) and its shape is that of one
+    # unwrapping of an infinite structure
+    bad = np.zeros(len(sizes), dtype=bool)
+    if len(contacts):
+        r_ok = r < 1.0 + tol
+        mismatch = np.linalg.norm(unwrapped[contacts[:, 0]] - unwrapped[contacts[:, 1]] - dr[r_ok], axis=1) > 0.5
+        bad[labels[contacts[mismatch, 0]]] = True
+    shapes["percolating"] = bad
+    classes = classify_shapes(sizes, shapes["l"])
+    dip, tilt = dip_angles(shapes["axis"])
+    l = shapes["l"]
+    shapes.update({
+        "class": classes,
+        "dip_deg": dip,
+        "tilt_deg": tilt,
+        "thickness_d": 1.0 + 2.0 * np.sqrt(l[:, 1] + l[:, 2]),
+        "n_cross": sizes / np.sqrt(12.0 * l[:, 0] + 1.0),
+    })
+    return {"contacts": contacts, "contact_number": degree, "labels": labels, "unwrapped": unwrapped,
+            "clusters": shapes}
+
+
+def cluster_table(fc: dict) -> pd.DataFrame:
+    """One row per cluster of a ``frame_clusters`` result."""
+    c = fc["clusters"]
+    return pd.DataFrame({
+        "size": c["size"], "class": c["class"], "l1": c["l"][:, 0], "l2": c["l"][:, 1],
+        "l3": c["l"][:, 2], "dip_deg": c["dip_deg"], "tilt_deg": c["tilt_deg"],
+        "thickness_d": c["thickness_d"], "n_cross": c["n_cross"], "percolating": c["percolating"],
+    })
+
+
+def frame_summary(fc: dict) -> dict:
+    """Scalar per-frame descriptors of a ``frame_clusters`` result."""
+    c = fc["clusters"]
+    sizes, classes = c["size"], c["class"]
+    n = int(sizes.sum())
+    row = {
+        "contact_number": float(fc["contact_number"].mean()) if n else 0.0,
+        "n_clusters": int(len(sizes)),
+        "mean_cluster_size": float(sizes.mean()),
+        "weight_mean_cluster_size": float((sizes**2).sum() / n),
+        "largest_cluster": int(sizes.max()),
+    }
+    for name in CLASSES:
+        row[f"frac_{name}"] = float(sizes[classes == name].sum() / n)
+    row["frac_percolating"] = float(sizes[c["percolating"]].sum() / n)
+    multi = sizes > 1
+    chains = np.isin(classes, ("chain", "thick_chain"))
+    row["mean_dip_deg"] = float(c["dip_deg"][multi].mean()) if multi.any() else np.nan
+    row["weighted_dip_deg"] = float(np.average(c["dip_deg"][multi], weights=sizes[multi])) if multi.any() else np.nan
+    row["mean_abs_dip_deg"] = float(np.abs(c["dip_deg"][multi]).mean()) if multi.any() else np.nan
+    row["mean_tilt_deg"] = float(c["tilt_deg"][multi].mean()) if multi.any() else np.nan
+    row["thickness_d"] = (float(np.average(c["thickness_d"][chains], weights=sizes[chains]))
+                          if chains.any() else np.nan)
+    row["n_cross"] = float(np.average(c["n_cross"][chains], weights=sizes[chains])) if chains.any() else np.nan
+    return row
+
+
+class ContactNetwork(AnalysisBase):
+    """Contacts r < 1 + tol, clusters and their shapes, per frame.
+
+    results: contact_number (mean per frame), frames (list of per-frame dicts from
+    ``frame_summary``), summary (DataFrame of them), clusters (list of per-frame cluster
+    DataFrames: size, class, l1 l2 l3, dip_deg, tilt_deg, thickness_d, n_cross), labels
+    (list of cluster labels per particle), dip_histogram (counts, edges over all frames)."""
+
+    def __init__(self, atomgroup, tol: float = CONTACT_TOL, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.tol = tol
+
+    def _prepare(self):
+        self._rows, self._tables, self._labels, self._cn = [], [], [], []
+
+    def _single_frame(self):
+        fc = frame_clusters(self._ag.positions, self._ts.dimensions, self.tol)
+        self._rows.append(frame_summary(fc))
+        self._tables.append(cluster_table(fc))
+        self._labels.append(fc["labels"])
+        self._cn.append(fc["contact_number"])
+
+    def _conclude(self):
+        self.results.frames = self._rows
+        self.results.summary = pd.DataFrame(self._rows)
+        self.results.clusters = self._tables
+        self.results.labels = self._labels
+        self.results.contact_numbers = self._cn
+        self.results.contact_number = np.array([r["contact_number"] for r in self._rows])
+        dips = np.concatenate([t["dip_deg"][t["size"] > 1].to_numpy() for t in self._tables]) if self._tables else []
+        self.results.dip_histogram = np.histogram(dips, bins=DIP_BINS)
+        self.results.size_distribution = size_distribution([t["size"].to_numpy() for t in self._tables])
+
+
+def size_distribution(sizes_per_frame) -> pd.DataFrame:
+    """Cluster-size distribution over frames: size s, mean number of clusters of size s per
+    frame, and the fraction of particles in clusters of size s."""
+    allsizes = np.concatenate(list(sizes_per_frame)) if len(sizes_per_frame) else np.zeros(0, int)
+    if len(allsizes) == 0:
+        return pd.DataFrame({"size": [], "clusters_per_frame": [], "particle_fraction": []})
+    s, counts = np.unique(allsizes, return_counts=True)
+    return pd.DataFrame({"size": s, "clusters_per_frame": counts / len(sizes_per_frame),
+                         "particle_fraction": s * counts / allsizes.sum()})
+
+
+# ---------------------------------------------------------------------------- energy
+def dipole_energy_per_particle(positions: np.ndarray, moments: np.ndarray, dims, cutoff: float = 4.0,
+                               zeeman: float = 0.0, pairs=None, dr=None) -> float:
+    """Point-dipole energy per particle, reduced units: sum_{i<j, r<cutoff}
+    (mi.mj - 3 (mi.n)(mj.n)) / r^3 / N + zeeman (the Zeeman energy per particle, reduced).
+    Multiply by force_N * length_m for joules."""
+    pos = np.asarray(positions, dtype=np.float64)
+    m = np.asarray(moments, dtype=np.float64)
+    if pairs is None:
+        pairs, dr = pairs_within(pos, dims, cutoff)
+    keep = np.einsum("pa,pa->p", dr, dr) < cutoff**2
+    pairs, dr = pairs[keep], dr[keep]
+    e = point_dipole_energy(dr, m[pairs[:, 0]], m[pairs[:, 1]]).sum() if len(pairs) else 0.0
+    return float(e) / len(pos) + zeeman
+
+
+def frame_moments(ts) -> np.ndarray:
+    return np.stack([np.asarray(ts.data[k], dtype=np.float64) for k in ("mux", "muy", "muz")], axis=1)
+
+
+class MagneticEnergy(AnalysisBase):
+    """Point-dipole energy per particle (reduced) per frame; moments from the dump's
+    mux muy muz unless given (N x 3). results.energy_per_particle."""
+
+    def __init__(self, atomgroup, cutoff: float = 4.0, zeeman: float = 0.0, moments=None, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.cutoff, self.zeeman, self.moments = cutoff, zeeman, moments
+
+    def _prepare(self):
+        self._e = []
+
+    def _single_frame(self):
+        m = frame_moments(self._ts)[self._ag.indices] if self.moments is None else self.moments
+        self._e.append(dipole_energy_per_particle(self._ag.positions, m, self._ts.dimensions,
+                                                  self.cutoff, self.zeeman))
+
+    def _conclude(self):
+        self.results.energy_per_particle = np.array(self._e)
+
+
+# ---------------------------------------------------------------------------- dump writing
+def write_lammps_dump(path, frames) -> Path:
+    """Write a LAMMPS text dump. ``frames``: iterable of dicts with step, box (lx, ly, lz,
+    xy, xz, yz; origin 0), positions (N x 3, unscaled), optional moments (N x 3)."""
+    path = Path(path)
+    with path.open("w") as fh:
+        for fr in frames:
+            lx, ly, lz, xy, xz, yz = fr["box"]
+            pos = np.asarray(fr["positions"], dtype=float)
+            n = len(pos)
+            mom = np.asarray(fr.get("moments", np.zeros((n, 3))), dtype=float)
+            xlo_b = min(0.0, xy, xz, xy + xz)
+            xhi_b = lx + max(0.0, xy, xz, xy + xz)
+            fh.write(f"ITEM: TIMESTEP\n{int(fr['step'])}\nITEM: NUMBER OF ATOMS\n{n}\n")
+            fh.write("ITEM: BOX BOUNDS xy xz yz pp pp pp\n")
+            fh.write(f"{xlo_b:.12g} {xhi_b:.12g} {xy:.12g}\n{min(0.0, yz):.12g} {ly + max(0.0, yz):.12g} {xz:.12g}\n")
+            fh.write(f"0 {lz:.12g} {yz:.12g}\n")
+            fh.write("ITEM: ATOMS id type radius x y z mux muy muz\n")
+            block = np.column_stack([np.arange(1, n + 1), np.ones(n), np.full(n, 0.5), pos, mom])
+            np.savetxt(fh, block, fmt=["%d", "%d", "%.3g"] + ["%.10g"] * 6)
+    return path
+
+
+# ---------------------------------------------------------------------------- a run
+def _zeeman_J(run_dir: Path, summary: dict) -> float:
+    """-mu0 m H per particle (J) from the run's scene.toml, 0 if unavailable."""
+    try:
+        import tomllib  # noqa: PLC0415
+
+        scene = tomllib.loads((run_dir / "scene.toml").read_text())
+        h = float(scene.get("field", {}).get("H_kA_per_m", 0.0)) * 1e3
+        return -MU0 * float(summary["derived"]["moment"]) * h
+    except Exception:  # noqa: BLE001
+        return 0.0
+
+
+def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
+                energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None) -> pd.DataFrame:
+    """One row per dump frame (step, time_s, contact number, clusters, class fractions,
+    dip angle, thickness, magnetic energy per particle in J); writes structure.parquet,
+    structure_summary.json (means over the second half of the frames) and structure.png."""
+    from mrlammps.dumps import open_dump  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    summary = json.loads((run_dir / "summary.json").read_text())
+    dt_s = summary["timestep"]["dt_s"]
+    energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
+    zeeman_J = _zeeman_J(run_dir, summary)
+    u = open_dump(run_dir)
+    n_frames = u.trajectory.n_frames
+    frames = list(range(0, n_frames, step or 1))
+    keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]})
+    edges = np.linspace(0.0, r_max, nbins + 1)
+    rows, g_frames, sizes_f, dips_f = [], {}, [], []
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Reader has no dt information")
+        for ts in u.trajectory[frames]:
+            dims = ts.dimensions
+            pos = u.atoms.positions.astype(np.float64)
+            cut = max(1.0 + tol, energy_cutoff, r_max if ts.frame in keep_g else 0.0)
+            pairs, dr = pairs_within(pos, dims, cut)
+            near = np.einsum("pa,pa->p", dr, dr) < (1.0 + tol) ** 2 * 1.0000001
+            fc = frame_clusters(pos, dims, tol, pairs[near], dr[near])
+            st = int(ts.data["step"])
+            row = {"frame": ts.frame, "step": st, "time_s": st * dt_s}
+            row.update(frame_summary(fc))
+            if all(k in ts.data for k in ("mux", "muy", "muz")):
+                e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cutoff, 0.0, pairs, dr)
+                row["magnetic_pair_energy_per_particle_J"] = e * energy_J
+                row["magnetic_energy_per_particle_J"] = e * energy_J + zeeman_J
+            rows.append(row)
+            cl = fc["clusters"]
+            sizes_f.append(cl["size"])
+            dips_f.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
+            if ts.frame in keep_g and r_max <= max_rdf_range(dims) + 1e-9:
+                counts = rdf_counts(dr, edges)
+                g_frames[ts.frame] = (st * dt_s, counts[0] / rdf_norm(len(pos), box_volume(dims), edges))
+    df = pd.DataFrame(rows)
+    df.to_parquet(run_dir / "structure.parquet", index=False)
+    half = df.iloc[len(df) // 2:]
+    h0 = len(df) // 2
+    dips = np.concatenate([d for d, _ in dips_f[h0:]])
+    dip_w = np.concatenate([w for _, w in dips_f[h0:]])
+    dist = size_distribution(sizes_f[h0:])
+    steady = {k: (float(half[k].mean()) if pd.api.types.is_numeric_dtype(half[k]) else None)
+              for k in df.columns if k not in ("frame", "step")}
+    out = {
+        "averaging_window_s": [float(half["time_s"].iloc[0]), float(half["time_s"].iloc[-1])],
+        "frames_averaged": int(len(half)),
+        "steady_state": steady,
+        "thresholds": {"contact_tol_d": tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_l2_d": THIN_D,
+                       "flat_l2_over_l3": FLAT, "plate_min_size": PLATE_MIN},
+        "definitions": {
+            "thickness_d": "1 + 2 sqrt(l2 + l3), size-weighted over chain and thick_chain clusters",
+            "dip_deg": "atan2(e1_x, e1_z) of the principal axis with e1_z >= 0; mean over clusters of size > 1",
+            "magnetic_energy_per_particle_J": "point dipoles within energy_cutoff_d, plus -mu0 m H",
+        },
+        "energy_cutoff_d": energy_cutoff,
+        "dip_distribution": {"edges_deg": list(DIP_BINS),
+                             "clusters": list(np.histogram(dips, DIP_BINS)[0].astype(float)),
+                             "particles": list(np.histogram(dips, DIP_BINS, weights=dip_w)[0])},
+        "cluster_size_distribution": {k: list(map(float, dist[k])) for k in dist.columns},
+        "g_r": {"r_d": list(0.5 * (edges[1:] + edges[:-1])),
+                **{f"t={t:.4g}s": list(g) for t, g in g_frames.values()}},
+    }
+    (run_dir / "structure_summary.json").write_text(json.dumps(out, indent=2, default=float) + "\n")
+    if plot:
+        _plot_structure(run_dir / "structure.png", df, edges, g_frames)
+    return df
+
+
+def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    r = 0.5 * (edges[1:] + edges[:-1])
+    for t, g in g_frames.values():
+        a.plot(r, g, label=f"t = {t * 1e3:.3g} ms")
+    a.set_xlabel("r / d")
+    a.set_ylabel("g(r)")
+    a.legend()
+    t_ms = df["time_s"] * 1e3
+    for name in CLASSES:
+        b.plot(t_ms, df[f"frac_{name}"], marker=".", label=name, color=CLASS_COLORS[name])
+    b.set_xlabel("t / ms")
+    b.set_ylabel("fraction of particles")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+
+
+def _box_edges(dims):
+    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+
+    a, b, c = triclinic_vectors(np.asarray(dims, dtype=np.float64))
+    corners = {(i, j, k): i * a + j * b + k * c for i in (0, 1) for j in (0, 1) for k in (0, 1)}
+    segs = []
+    for key, p in corners.items():
+        for axis in range(3):
+            if key[axis] == 0:
+                other = list(key)
+                other[axis] = 1
+                segs.append((p, corners[tuple(other)]))
+    return segs
+
+
+def snapshot(run_dir, frame: int = -1, out_png=None, tol: float = CONTACT_TOL) -> Path:
+    """PNG of one frame: spheres coloured by cluster class, top view (xy) and side view (xz),
+    with the tilted box edges. Default file: run_dir/snapshot_<step>.png."""
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    from mrlammps.dumps import open_dump  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    u = open_dump(run_dir)
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Reader has no dt information")
+        ts = u.trajectory[frame]
+    pos = u.atoms.positions.astype(np.float64)
+    fc = frame_clusters(pos, ts.dimensions, tol)
+    cls = fc["clusters"]["class"][fc["labels"]]
+    step = int(ts.data.get("step", ts.frame))
+    out_png = Path(out_png) if out_png else run_dir / f"snapshot_{step}.png"
+    fig = plt.figure(figsize=(11, 5.5))
+    for k, (title, elev, azim) in enumerate((("top view (xy)", 90, -90), ("side view (xz)", 0, -90))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        for name in CLASSES:
+            sel = cls == name
+            if sel.any():
+                ax.scatter(*pos[sel].T, s=12, color=CLASS_COLORS[name], label=name, depthshade=False)
+        for p, q in _box_edges(ts.dimensions):
+            ax.plot(*np.stack([p, q]).T, color="k", lw=0.7)
+        ax.view_init(elev=elev, azim=azim)
+        ax.set_xlabel("x / d")
+        ax.set_ylabel("y / d")
+        ax.set_zlabel("z / d")
+        ax.set_title(f"{title}, step {step}")
+        try:
+            ax.set_box_aspect(np.ptp(np.array([s for seg in _box_edges(ts.dimensions) for s in seg]), axis=0))
+        except Exception:  # noqa: BLE001
+            pass
+        if k == 0:
+            ax.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(out_png, dpi=100)
+    plt.close(fig)
+    return out_png

@@ -1,0 +1,226 @@
+"""Microstructure analysis on constructed configurations with known answers."""
+
+from __future__ import annotations
+
+import json
+
+import MDAnalysis as mda
+import numpy as np
+import pandas as pd
+import pytest
+from MDAnalysis.lib.distances import apply_PBC
+
+from mrlammps import analysis as an
+from mrlammps.dumps import open_dump
+from mrlammps.stress import box_dimensions
+
+pytestmark = pytest.mark.filterwarnings("ignore:Reader has no dt information")
+
+
+def universe(positions, box) -> mda.Universe:
+    """One-frame in-memory Universe; box = (lx, ly, lz, xy, xz, yz), positions wrapped in."""
+    dims = box_dimensions(*box)
+    pos = apply_PBC(np.asarray(positions, dtype=np.float32), dims)
+    u = mda.Universe.empty(len(pos), trajectory=True)
+    u.dimensions = dims
+    u.atoms.positions = pos
+    return u
+
+
+def sc_lattice(n: int, a: float) -> np.ndarray:
+    g = np.arange(n) * a
+    return np.stack(np.meshgrid(g, g, g, indexing="ij"), -1).reshape(-1, 3) + 0.1
+
+
+def line(n: int, direction, start=(0.0, 0.0, 0.0), spacing: float = 1.0) -> np.ndarray:
+    d = np.asarray(direction, dtype=float)
+    return np.asarray(start) + np.arange(n)[:, None] * spacing * d / np.linalg.norm(d)
+
+
+@pytest.mark.parametrize("xz", [0.0, 1.5])
+def test_rdf_simple_cubic(xz):
+    a, n = 1.5, 8
+    u = universe(sc_lattice(n, a), (n * a, n * a, n * a, 0.0, xz, 0.0))  # xz = a keeps the lattice
+    rdf = an.RDF(u.atoms, r_max=4.0, nbins=100).run()  # bin width 0.04: 1.5 is a bin centre
+    r, g = rdf.results.bins, rdf.results.rdf
+    assert r[np.argmax(g)] == pytest.approx(1.5, abs=0.021)
+    rho = len(u.atoms) / an.box_volume(u.dimensions)
+    shell = 4 / 3 * np.pi * (rdf.results.edges[1:] ** 3 - rdf.results.edges[:-1] ** 3)
+    first = (r > 1.2) & (r < 1.8)
+    assert np.sum(rho * g[first] * shell[first]) == pytest.approx(6.0, rel=0.01)
+    second = (r > 1.9) & (r < 2.3)  # sqrt(2) a = 2.12: 12 neighbours
+    assert np.sum(rho * g[second] * shell[second]) == pytest.approx(12.0, rel=0.01)
+    # anisotropic: the 6 neighbours are 2 along z and 4 in the xy plane
+    f_par, f_perp = an.cone_fractions(30.0)
+    assert np.sum(rho * rdf.results.rdf_parallel[first] * f_par
+                  * shell[first]) == pytest.approx(2.0, rel=0.01)
+    assert np.sum(rho * rdf.results.rdf_perp[first] * f_perp * shell[first]) == pytest.approx(4.0, rel=0.01)
+
+
+def test_rdf_ideal_gas_is_flat_and_isotropic():
+    rng = np.random.default_rng(1)
+    u = universe(rng.uniform(0, 20, (4000, 3)), (20, 20, 20, 0, 6.0, 0))
+    res = an.RDF(u.atoms, r_max=4.0, nbins=20).run().results
+    sel = res.bins > 1.0
+    for g in (res.rdf, res.rdf_parallel, res.rdf_perp):
+        assert np.mean(g[sel]) == pytest.approx(1.0, abs=0.03)
+
+
+def test_shape_classes_and_thickness():
+    hexagon = np.array([[0, 0]] + [[np.cos(t), np.sin(t)] for t in np.arange(6) * np.pi / 3])
+    thick = np.array([[x, y, z] for z in range(6) for x, y in hexagon]) + [5, 5, 2]
+    chain = line(10, (0, 0, 1), (15, 5, 1))
+    gx, gz = np.meshgrid(np.arange(6), np.arange(6))
+    plate = np.stack([gx.ravel(), np.zeros(36), gz.ravel()], 1) + [3, 15, 2]
+    single = np.array([[15.0, 15.0, 15.0]])
+    pos = np.concatenate([chain, thick, plate, single])
+    u = universe(pos, (25, 25, 25, 0, 0, 0))
+    net = an.ContactNetwork(u.atoms).run()
+    table = net.results.clusters[0].sort_values("size").reset_index(drop=True)
+    assert list(table["size"]) == [1, 10, 36, 42]
+    assert list(table["class"]) == ["single", "chain", "plate", "thick_chain"]
+    assert table["thickness_d"][1] == pytest.approx(1.0, abs=1e-4)
+    assert table["n_cross"][1] == pytest.approx(1.0, abs=1e-4)
+    assert table["n_cross"][3] == pytest.approx(7.0, abs=1e-3)
+    assert not table["percolating"].any()
+    assert table["thickness_d"][3] == pytest.approx(1 + 2 * np.sqrt(6 / 7), abs=1e-3)
+    row = net.results.frames[0]
+    assert row["n_clusters"] == 4 and row["largest_cluster"] == 42
+    dist = net.results.size_distribution
+    assert list(dist["size"]) == [1, 10, 36, 42]
+    assert dist["particle_fraction"].sum() == pytest.approx(1.0)
+    assert row["frac_chain"] == pytest.approx(10 / 89)
+    assert row["frac_single"] == pytest.approx(1 / 89)
+    # contacts: chain 9 bonds, hex stack 6*12 + 5*7, 6x6 sheet 60
+    assert row["contact_number"] == pytest.approx(2 * (9 + 72 + 35 + 60) / 89)
+
+
+def test_small_clusters():
+    pos = np.concatenate([line(2, (1, 0, 0), (2, 2, 2)),  # pair: chain
+                          [[10, 10, 10], [11, 10, 10], [10.5, 10 + np.sqrt(3) / 2, 10]],  # triangle
+                          [[2, 12, 12]]])
+    fc = an.frame_clusters(pos, box_dimensions(16, 16, 16, 0, 0, 0))
+    cls = sorted(zip(fc["clusters"]["size"], fc["clusters"]["class"]))
+    assert cls == [(1, "single"), (2, "chain"), (3, "compact")]
+
+
+@pytest.mark.parametrize("angle", [20.0, -20.0, 35.0])
+def test_dip_angle_in_sheared_box(angle):
+    t = np.radians(angle)
+    chain = line(9, (np.sin(t), 0, np.cos(t)), (0.5, 4.0, -3.0))  # crosses z = 0 and x = 0
+    u = universe(chain, (12, 12, 12, 0, 3.0, 0))
+    assert np.ptp(u.atoms.positions[:, 2]) > 6  # split by the sliding boundary
+    net = an.ContactNetwork(u.atoms).run()
+    table = net.results.clusters[0]
+    assert list(table["size"]) == [9]
+    assert table["class"][0] == "chain"
+    assert table["dip_deg"][0] == pytest.approx(angle, abs=1.0)
+    assert table["tilt_deg"][0] == pytest.approx(abs(angle), abs=1.0)
+    assert net.results.frames[0]["mean_dip_deg"] == pytest.approx(angle, abs=1.0)
+    counts, edges = net.results.dip_histogram
+    assert counts.sum() == 1 and (
+        edges[np.argmax(counts)] <= table["dip_deg"][0] <= edges[np.argmax(counts) + 1])
+
+
+def test_cluster_across_periodic_and_sliding_boundaries_from_dump(tmp_path):
+    box = (8.0, 8.0, 8.0, 0.0, 2.7, 0.0)
+    dims = box_dimensions(*box)
+    chain = line(7, (0.15, 0, 1), (7.8, 3.0, -3.0))  # through z = 0 and x = 8
+    others = np.array([[4.0, 4.0, 4.0], [1.0, 6.5, 6.0]])
+    pos = apply_PBC(np.concatenate([chain, others]).astype(np.float32), dims).astype(float)
+    assert np.ptp(pos[:7, 0]) > 4 and np.ptp(pos[:7, 2]) > 4  # really split by the boundaries
+    an.write_lammps_dump(tmp_path / "dump.lammpstrj", [{"step": 10, "box": box, "positions": pos}])
+    u = open_dump(tmp_path)
+    assert np.allclose(u.dimensions, dims, atol=1e-4)  # the reader on a tilted box
+    assert np.allclose(u.atoms.positions, pos, atol=1e-4)
+    net = an.ContactNetwork(u.atoms).run()
+    sizes = sorted(net.results.clusters[0]["size"])
+    assert sizes == [1, 1, 7]
+    assert net.results.frames[0]["largest_cluster"] == 7
+    table = net.results.clusters[0]
+    ch = table[table["size"] == 7].iloc[0]
+    assert ch["class"] == "chain"
+    assert ch["dip_deg"] == pytest.approx(np.degrees(np.arctan(0.15)), abs=0.5)
+    # the unwrapped chain is contiguous: bond lengths 1 everywhere
+    fc = an.frame_clusters(u.atoms.positions, u.dimensions)
+    unw = fc["unwrapped"][:7]
+    assert np.allclose(np.linalg.norm(np.diff(unw, axis=0), axis=1), 1.0, atol=1e-4)
+
+
+def test_dipole_energy_head_to_tail_chain():
+    n, m, cutoff = 6, 0.57735, 3.5
+    pos = line(n, (0, 0, 1), (5, 5, 5))
+    mom = np.tile([0.0, 0.0, m], (n, 1))
+    expected = sum(-2 * m * m * (n - k) / k**3 for k in range(1, n) if k < cutoff) / n
+    dims = box_dimensions(20, 20, 20, 0, 4.0, 0)
+    assert an.dipole_energy_per_particle(pos, mom, dims, cutoff) == pytest.approx(expected, rel=1e-5)
+    u = universe(pos, (20, 20, 20, 0, 4.0, 0))
+    res = an.MagneticEnergy(u.atoms, cutoff=cutoff, zeeman=-0.3, moments=mom).run().results
+    assert res.energy_per_particle[0] == pytest.approx(expected - 0.3, rel=1e-5)
+    # side by side (perpendicular to the moments): repulsive, +m^2/r^3
+    pair = line(2, (1, 0, 0), (5, 5, 5))
+    assert an.dipole_energy_per_particle(pair, mom[:2], dims) == pytest.approx(m * m / 2, rel=1e-5)
+
+
+def test_dipole_energy_from_dump_moments(tmp_path):
+    pos = line(3, (0, 0, 1), (2, 2, 7.5))  # crosses z = 0 of a sheared box
+    mom = np.tile([0.0, 0.0, 0.5], (3, 1))
+    box = (9, 9, 9, 0, 2.0, 0)
+    pos = apply_PBC(pos.astype(np.float32), box_dimensions(*box)).astype(float)
+    an.write_lammps_dump(tmp_path / "dump.lammpstrj", [{"step": 0, "box": box, "positions": pos, "moments": mom}])
+    res = an.MagneticEnergy(open_dump(tmp_path).atoms).run().results
+    expected = -2 * 0.25 * (2 / 1 + 1 / 8) / 3
+    assert res.energy_per_particle[0] == pytest.approx(expected, rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def small_run(tmp_path_factory):
+    from mrlammps.scene import load_scene  # noqa: PLC0415
+    from mrlammps.simulation import run_scene  # noqa: PLC0415
+
+    run_dir = tmp_path_factory.mktemp("analysis_run")
+    run_scene(load_scene(overrides=["system.n_particles=150", "run.time_s=0.002", "run.dump_frames=4"]), run_dir)
+    return run_dir
+
+
+def is_png(path) -> bool:
+    return path.exists() and path.stat().st_size > 1000 and path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_analyze_run_and_snapshot(small_run):
+    df = an.analyze_run(small_run)
+    n_frames = open_dump(small_run).trajectory.n_frames
+    assert len(df) == n_frames
+    for col in ("step", "time_s", "contact_number", "n_clusters", "mean_cluster_size", "largest_cluster",
+                "frac_single", "frac_chain", "frac_thick_chain", "frac_plate", "frac_compact",
+                "mean_dip_deg", "thickness_d", "magnetic_energy_per_particle_J"):
+        assert col in df.columns
+    fracs = df[[f"frac_{c}" for c in an.CLASSES]].sum(axis=1)
+    assert np.allclose(fracs, 1.0)
+    assert (df["n_clusters"] <= 150).all() and (df["largest_cluster"] >= 1).all()
+    back = pd.read_parquet(small_run / "structure.parquet")
+    assert len(back) == n_frames
+    summary = json.loads((small_run / "structure_summary.json").read_text())
+    assert summary["frames_averaged"] == n_frames - n_frames // 2
+    assert summary["steady_state"]["contact_number"] == pytest.approx(df["contact_number"].iloc[n_frames // 2:].mean())
+    assert is_png(small_run / "structure.png")
+    half = df.iloc[n_frames // 2:]
+    assert sum(summary["dip_distribution"]["clusters"]) == (half["n_clusters"] - half["frac_single"] * 150).sum()
+    assert sum(summary["cluster_size_distribution"]["particle_fraction"]) == pytest.approx(1.0)
+    # the recomputed magnetic energy against the run's own column at step 0
+    ts = pd.read_parquet(small_run / "timeseries.parquet")
+    common = df.merge(ts[["step", "magnetic_energy_per_particle_J"]], on="step", suffixes=("", "_run"))
+    assert len(common) >= 1
+    assert np.allclose(common["magnetic_energy_per_particle_J"], common["magnetic_energy_per_particle_J_run"],
+                       rtol=1e-3)
+    png = an.snapshot(small_run, frame=-1, out_png=small_run / "snap.png")
+    assert png == small_run / "snap.png" and is_png(png)
+    assert is_png(an.snapshot(small_run, frame=0))
+
+
+def test_percolating_chain_is_flagged():
+    chain = line(8, (0, 0, 1), (3, 3, 0.5))  # 8 touching spheres through a box 8 d high
+    fc = an.frame_clusters(chain, box_dimensions(8, 8, 8, 0, 0, 0))
+    assert list(fc["clusters"]["size"]) == [8]
+    assert fc["clusters"]["percolating"][0]
+    assert an.frame_summary(fc)["frac_percolating"] == 1.0
