@@ -60,6 +60,60 @@ def cmd_run(args) -> int:
     return 0 if result.ok else 1
 
 
+def _parse_time_s(text: str) -> float:
+    units = {"ms": 1e-3, "us": 1e-6, "s": 1.0}
+    for suffix, factor in units.items():
+        if text.endswith(suffix):
+            return float(text[: -len(suffix)]) * factor
+    return float(text)
+
+
+def cmd_analyze(args) -> int:
+    import json  # noqa: PLC0415
+    import os  # noqa: PLC0415
+
+    from mrlammps.analysis import analyze_run  # noqa: PLC0415
+
+    run_dir = Path(args.run_dir)
+    if not (run_dir / "summary.json").exists():
+        print(f"error: {run_dir} is not a run directory (no summary.json)", file=sys.stderr)
+        return 2
+    frame = analyze_run(run_dir)
+    structure = json.loads((run_dir / "structure_summary.json").read_text())
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    summary["structure"] = structure
+    tmp = summary_path.with_name("summary.json.tmp")
+    tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
+    os.replace(tmp, summary_path)
+    last = frame.iloc[-1]
+    print(f"{run_dir}: {len(frame)} frames analysed -> structure.parquet, structure_summary.json, structure.png "
+          "(also added to summary.json under \"structure\")")
+    print(
+        f"last frame: contact number {last['contact_number']:.2f}, {int(last['n_clusters'])} clusters, "
+        f"largest {int(last['largest_cluster'])}, mean dip angle {last['mean_dip_deg']:.1f} deg"
+    )
+    return 0
+
+
+def cmd_snapshot(args) -> int:
+    import json  # noqa: PLC0415
+
+    from mrlammps.analysis import snapshot  # noqa: PLC0415
+    from mrlammps.dumps import open_dump  # noqa: PLC0415
+
+    run_dir = Path(args.run_dir)
+    frame = args.frame
+    if args.time is not None:
+        dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+        target = _parse_time_s(args.time)
+        steps = [int(ts.data["step"]) for ts in open_dump(run_dir).trajectory]
+        frame = min(range(len(steps)), key=lambda k: abs(steps[k] * dt_s - target))
+    path = snapshot(run_dir, frame=frame, out_png=args.output)
+    print(f"wrote {path}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
@@ -78,6 +132,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, help="directory for the deck")
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("analyze", help="microstructure of a run's dumps: g(r), clusters, shapes, dip angles")
+    p.add_argument("run_dir")
+    p.set_defaults(func=cmd_analyze)
+
+    p = sub.add_parser("snapshot", help="PNG of one dump frame (top and side views, coloured by cluster type)")
+    p.add_argument("run_dir")
+    p.add_argument("--time", help="simulated time of the frame, e.g. 50ms (nearest frame)")
+    p.add_argument("--frame", type=int, default=-1, help="frame index (default: last)")
+    p.add_argument("-o", "--output", help="PNG path (default: RUN_DIR/snapshot_<step>.png)")
+    p.set_defaults(func=cmd_snapshot)
 
     p = sub.add_parser("validate", help="check a scene file; list every problem")
     _scene_args(p)

@@ -126,3 +126,14 @@ def test_without_the_plugin_a_scene_that_needs_it_is_refused_clearly(tmp_path):
     msg = str(info.value)
     assert "plugin is not available" in msg and "rotation = 'overdamped'" in msg and "'point'" in msg
     assert not (tmp_path / "x" / "summary.json").exists()
+
+
+def test_analyze_and_snapshot_commands(small_run):
+    assert main(["analyze", str(small_run)]) == 0
+    summary = json.loads((small_run / "summary.json").read_text())
+    assert "structure" in summary and summary["status"] == "completed"
+    assert (small_run / "structure.parquet").is_file() and (small_run / "structure.png").is_file()
+    out = small_run / "snap.png"
+    assert main(["snapshot", str(small_run), "--time", "1ms", "-o", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert main(["analyze", str(small_run / "missing")]) == 2
