@@ -24,6 +24,7 @@ def measure(label: str, overrides: list[str], plugin: bool, n: int, steps: int) 
 
     dt = choose_timestep(scene).dt_s
     scene = load_scene(overrides=[f"system.n_particles={n}", "run.dump_frames=0", f"run.time_s={steps * dt}",
+                                  f"run.sample_every_steps={max(1, steps // 4)}",
                                   *overrides])
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
