@@ -46,6 +46,7 @@ class RunOutcome:
     wall_s: float
     error: str | None = None
     rows: list[dict[str, float]] = field(default_factory=list)
+    lammps_version: int | None = None  # LAMMPS's numeric version date, e.g. 20250722
 
 
 @contextlib.contextmanager
@@ -206,6 +207,7 @@ def run_deck(
     rows: list[dict[str, float]] = []
     start = time.perf_counter()
     lmp = new_instance(log=run_dir / LOG_FILE, screen=screen)
+    version = lmp.version()
     status, error, steps_done = "completed", None, 0
     try:
         with _working_directory(run_dir), open(TIMESERIES_FILE, "w", newline="") as fh:
@@ -250,15 +252,8 @@ def run_deck(
     finally:
         with contextlib.suppress(Exception):
             lmp.close()
-    return RunOutcome(status=status, steps_done=steps_done, wall_s=time.perf_counter() - start, error=error, rows=rows)
-
-
-def lammps_version() -> str:
-    lmp = new_instance()
-    try:
-        return str(lmp.version())
-    finally:
-        lmp.close()
+    return RunOutcome(status=status, steps_done=steps_done, wall_s=time.perf_counter() - start, error=error,
+                      rows=rows, lammps_version=version)
 
 
 def describe_environment() -> dict[str, Any]:

@@ -155,6 +155,7 @@ def run_scene(
         "provenance": {
             "mrlammps": __version__,
             "physics_version": PHYSICS_VERSION,
+            "lammps_version": outcome.lammps_version,
             "deck_sha256": deck.sha256,
             "seed": scene.system.seed,
             "integrator": deck.integrator,
