@@ -70,6 +70,17 @@ def timeseries_columns(contributions: list[str]) -> list[str]:
     return cols
 
 
+def read_contacts(lmp) -> np.ndarray:
+    """Rows of the deck's `compute contacts` (dist dx dy dz p1 p2 p3: overlapping pairs,
+    dx = x_i - x_j, p = tangential force on i), reduced units."""
+    mod = lammps_module()
+    nrows = lmp.extract_compute("contacts", mod.LMP_STYLE_LOCAL, mod.LMP_SIZE_ROWS)
+    if not nrows:
+        return np.zeros((0, 7))
+    arr = lmp.numpy.extract_compute("contacts", mod.LMP_STYLE_LOCAL, mod.LMP_TYPE_ARRAY)
+    return np.array(arr, dtype=float).reshape(-1, 7)
+
+
 class Sampler:
     """Reads one sample of every diagnostic from a live LAMMPS instance (reduced units in,
     SI out)."""
@@ -82,18 +93,10 @@ class Sampler:
         mod = lammps_module()
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
-        self.SIZE_ROWS = mod.LMP_SIZE_ROWS
 
     def _vector(self, lmp, cid: str, n: int) -> np.ndarray:
         v = lmp.numpy.extract_compute(cid, self.GLOBAL, self.VECTOR)
         return np.array(v[:n], dtype=float)
-
-    def _contacts(self, lmp) -> np.ndarray:
-        nrows = lmp.extract_compute("contacts", self.LOCAL, self.SIZE_ROWS)
-        if not nrows:
-            return np.zeros((0, 7))
-        arr = lmp.numpy.extract_compute("contacts", self.LOCAL, self.ARRAY)
-        return np.array(arr, dtype=float).reshape(-1, 7)
 
     def sample(self, lmp) -> dict[str, float]:
         scene, dv = self.deck.scene, self.dv
@@ -103,7 +106,7 @@ class Sampler:
         step = int(lmp.get_thermo("step"))
         tensors: dict[str, np.ndarray] = {}
         contributions = self.deck.contributions
-        contacts = self._contacts(lmp)
+        contacts = read_contacts(lmp)
         if "magnetic" in contributions:
             if scene.dipole.style == "point":
                 tensors["magnetic"] = self._vector(lmp, "mag_virial", 9).reshape(3, 3) / volume

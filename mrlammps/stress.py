@@ -16,8 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-CONTRIBUTIONS = ("magnetic", "vdw", "normal", "tangential")
-CENTRAL = {"vdw", "normal"}
 CONTACT = {"normal", "tangential"}
 STRESS_KINDS = ("plate", "xz", "paper")
 

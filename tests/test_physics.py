@@ -10,20 +10,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
+from mrlammps.engine import read_contacts
 import pytest
 
 from mrlammps.hamaker import hamaker_force
-from mrlammps.lammps_loader import lammps_module
 from mrlammps.model import derive, multibody_correction
 from mrlammps.simulation import run_scene
 
 MU0 = 4e-7 * math.pi
 ZETA3 = 1.2020569031595942
-
-
-@pytest.fixture(scope="module")
-def lmp_consts():
-    return lammps_module()
 
 
 def moment_SI(scene) -> float:
@@ -60,15 +56,6 @@ def pair_positions(scene, separation_d: float, axis: int) -> np.ndarray:
     b = a.copy()
     b[axis] += separation_d
     return np.array([a, b])
-
-
-def contacts(lmp, consts) -> np.ndarray:
-    """Rows of the deck's `compute contacts` (dist dx dy dz p1 p2 p3), reduced units."""
-    n = lmp.extract_compute("contacts", consts.LMP_STYLE_LOCAL, consts.LMP_SIZE_ROWS)
-    if not n:
-        return np.zeros((0, 7))
-    arr = lmp.numpy.extract_compute("contacts", consts.LMP_STYLE_LOCAL, consts.LMP_TYPE_ARRAY)
-    return np.array(arr, dtype=float).reshape(-1, 7)
 
 
 def top_tangential_force(row: np.ndarray) -> tuple[np.ndarray, float]:
@@ -166,7 +153,7 @@ def test_hertz_normal_force(make_scene, live_deck, by_id, delta_d, E):
     [(0.002, 100.0), (0.1, 1e4)],
     ids=["mu0.002-gdot100", "mu0.1-gdot1e4"],
 )
-def test_tangential_force_clipped_at_mu_Fn_when_sliding(make_scene, live_deck, lmp_consts, mu, gdot):
+def test_tangential_force_clipped_at_mu_Fn_when_sliding(make_scene, live_deck, mu, gdot):
     """A head-to-tail dimer pressed together by its magnetic attraction (H = 34 kA/m,
     Ms = 200 kA/m) is sheared with non-rotating spheres. (At mu = 0.1 and gdot = 100 1/s the
     contact sticks: the stick force xi gdot d / 2 = 4.5e-12 N is 0.06 mu F_n. So sliding is
@@ -185,7 +172,7 @@ def test_tangential_force_clipped_at_mu_Fn_when_sliding(make_scene, live_deck, l
     previous_dx = None
     for _ in range(4):
         lmp.command("run 100 post no")
-        rows = contacts(lmp, lmp_consts)
+        rows = read_contacts(lmp)
         assert rows.shape[0] == 1, "the dimer must stay in contact"
         dist, dx = rows[0, 0], rows[0, 1]
         ft_top, dz = top_tangential_force(rows[0])
@@ -228,13 +215,13 @@ def dimer_positions(scene, straddle: bool) -> np.ndarray:
 
 
 @pytest.mark.parametrize("straddle", [False, True], ids=["inside", "straddling"])
-def test_stuck_dimer_friction_force(make_scene, live_deck, lmp_consts, straddle):
+def test_stuck_dimer_friction_force(make_scene, live_deck, straddle):
     scene = dimer_scene(make_scene)
     dv = derive(scene)
     lmp, deck = live_deck(scene, dimer_positions(scene, straddle), then=None)
     for _ in range(3):
         lmp.command("run 200 post no")
-    rows = contacts(lmp, lmp_consts)
+    rows = read_contacts(lmp)
     assert rows.shape[0] == 1, "the dimer must stay in contact"
     ft_top, dz = top_tangential_force(rows[0])
     ft_top = ft_top * dv.force_unit
