@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from mrlammps.magnetization import magnetization
 from mrlammps.scene import Scene
 
 MU0 = 4e-7 * math.pi  # vacuum permeability, T m / A (the paper's value)
@@ -114,10 +115,11 @@ def derive(scene: Scene) -> Derived:
 
 
 def moment_magnitude(scene: Scene) -> float:
-    """Magnetization M(H), A/m; only the saturated law is implemented (others are refused)."""
+    """Magnetization |M| (A/m) of the scene's law (field.magnetization) in the external field
+    H (mrlammps/magnetization.py): the moment of a sphere in the uniform field is M V_p."""
     if scene.field.H_kA_per_m <= 0:
         return 0.0
-    return scene.material.saturation_magnetization_A_per_m
+    return float(magnetization(scene, scene.field.H_kA_per_m * 1e3))
 
 
 @dataclass(frozen=True)

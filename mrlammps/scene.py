@@ -95,6 +95,60 @@ class FieldSpec(_Section):
         True, description="multiply dipole pair forces by c_m(r, theta) for r <= 1.5 d"
     )
     mutual_induction: bool = Field(False, description="moments follow the total local field")
+    # Parameters of one law each (mrlammps/magnetization.py). Unset (None) means the law's
+    # default where it has one; a parameter given for a law that is not selected is refused.
+    magnetic_diameter_m: float | None = Field(
+        None, ge=1e-9, le=1e-4, description="langevin: diameter of the magnetic volume V_m, m (default: the particle's)"
+    )
+    temperature_K: float | None = Field(None, gt=0.0, le=2000.0, description="langevin: temperature T, K (default 298)")
+    particle_permeability: float | None = Field(
+        None, gt=1.0, le=1e6, description="linear: relative permeability of the spheres mu_p (required)"
+    )
+    fluid_permeability: float | None = Field(
+        None, gt=0.0, le=1e3, description="linear: relative permeability of the carrier liquid mu_f (default 1)"
+    )
+    initial_susceptibility: float | None = Field(
+        None, gt=0.0, le=1e6, description="frohlich-kennelly: initial susceptibility chi0 (required)"
+    )
+    induction_every_steps: int | None = Field(
+        None, ge=1, le=10**7, description="mutual induction: steps between moment refreshes (default 10)"
+    )
+    induction_tolerance: float | None = Field(
+        None, gt=0.0, le=1e-2, description="mutual induction: max relative moment change to stop (default 1e-8)"
+    )
+
+    @model_validator(mode="after")
+    def _law_parameters(self) -> "FieldSpec":
+        owners = {
+            "magnetic_diameter_m": ("magnetization", "langevin"),
+            "temperature_K": ("magnetization", "langevin"),
+            "particle_permeability": ("magnetization", "linear"),
+            "fluid_permeability": ("magnetization", "linear"),
+            "initial_susceptibility": ("magnetization", "frohlich-kennelly"),
+            "induction_every_steps": ("mutual_induction", True),
+            "induction_tolerance": ("mutual_induction", True),
+        }
+        problems = []
+        for name, (switch, value) in owners.items():
+            given = getattr(self, name)
+            if given is not None and getattr(self, switch) != value:
+                problems.append(
+                    f"field.{name} = {given!r} applies only to field.{switch} = {value!r} (now "
+                    f"{getattr(self, switch)!r}); remove it or select that option"
+                )
+        required = {"linear": ["particle_permeability"], "frohlich-kennelly": ["initial_susceptibility"]}
+        for name in required.get(self.magnetization, []):
+            if getattr(self, name) is None:
+                problems.append(f"field.{name} is required for field.magnetization = {self.magnetization!r}")
+        mu_f = 1.0 if self.fluid_permeability is None else self.fluid_permeability
+        if self.magnetization == "linear" and self.particle_permeability is not None and self.particle_permeability <= mu_f:
+            problems.append(
+                f"field.particle_permeability = {self.particle_permeability!r} must exceed "
+                f"field.fluid_permeability = {mu_f!r} (magnetizable spheres: beta > 0)"
+            )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
 
 
 class Fluid(_Section):
@@ -250,9 +304,6 @@ class Scene(_Section):
 # Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
     ("friction", "spring", "per-step"): "the literal per-step tangential spring",
-    ("field", "magnetization", "langevin"): "the Langevin magnetization law",
-    ("field", "magnetization", "linear"): "the linear magnetization law",
-    ("field", "magnetization", "frohlich-kennelly"): "the Frohlich-Kennelly magnetization law",
     ("field", "mutual_induction", True): "mutual induction",
 }
 
