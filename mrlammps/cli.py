@@ -12,6 +12,7 @@ from pathlib import Path
 from mrlammps import __version__
 from mrlammps.deck import DeckError, build_deck
 from mrlammps.scene import SceneError, load_scene
+from mrlammps.sweep import MatrixError
 
 
 def _scene_args(p: argparse.ArgumentParser) -> None:
@@ -114,6 +115,100 @@ def cmd_snapshot(args) -> int:
     return 0
 
 
+def cmd_sweep(args) -> int:
+    from mrlammps.sweep import run_sweep  # noqa: PLC0415
+
+    table = run_sweep(args.matrix, args.output, jobs=args.jobs, scheduler=args.scheduler,
+                      retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet)
+    if args.dry_run:
+        print(f"{len(table)} runs; decks under {Path(args.output) / 'runs'}/<key>/deck:")
+    print(_results_text(table))
+    failed = int((table["status"] == "failed").sum()) if "status" in table else 0
+    if failed:
+        print(f"{failed} run(s) failed; see the error column, fix, and rerun with --retry-failed")
+    return 0 if not failed else 1
+
+
+def _results_text(table) -> str:
+    import pandas as pd  # noqa: PLC0415
+
+    axes = [c for c in table.columns if "." in c]
+    shown = axes + ["status"]
+    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "contact_number", "wall_s"):
+        if col in table.columns:
+            shown.append(col)
+    with pd.option_context("display.width", 200, "display.max_rows", 500, "display.float_format", "{:.4g}".format):
+        return table[shown].to_string(index=False)
+
+
+def cmd_results(args) -> int:
+    from mrlammps.sweep import collect  # noqa: PLC0415
+
+    table = collect(args.sweep_dir)
+    print(_results_text(table))
+    optima = Path(args.sweep_dir) / "optima.csv"
+    if optima.exists():
+        import pandas as pd  # noqa: PLC0415
+
+        print("\noptimal friction coefficient per group (16-84 % bootstrap range):")
+        print(pd.read_csv(optima).to_string(index=False))
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from mrlammps.plots import plot_sweep, plot_timeseries  # noqa: PLC0415
+    from mrlammps.sweep import RUNS, collect  # noqa: PLC0415
+
+    sweep_dir = Path(args.sweep_dir)
+    if args.timeseries:
+        out = Path(args.output or sweep_dir / "timeseries.png")
+        dirs = [sweep_dir / RUNS / key for key in args.timeseries]
+        plot_timeseries(dirs, out, column=args.y, labels=args.timeseries)
+    else:
+        if not args.x:
+            print("error: give --x FIELD (an axis of the sweep) or --timeseries KEY ...", file=sys.stderr)
+            return 2
+        out = Path(args.output or sweep_dir / f"{args.y}_vs_{args.x}.png")
+        try:
+            plot_sweep(collect(sweep_dir), args.x, out, group=args.group, y=args.y)
+        except ValueError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+    print(f"wrote {out}")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    import pandas as pd  # noqa: PLC0415
+
+    from mrlammps.compare import compare_dumps, compare_means, compare_structure  # noqa: PLC0415
+    from mrlammps.plots import plot_timeseries  # noqa: PLC0415
+
+    runs = [Path(r) for r in args.runs]
+    for r in runs:
+        if not (r / "summary.json").exists():
+            print(f"error: {r} is not a run directory (no summary.json)", file=sys.stderr)
+            return 2
+    means = compare_means(runs)
+    with pd.option_context("display.width", 220, "display.max_rows", 500, "display.float_format", "{:.4g}".format):
+        print("steady-state means (run 0 is the reference; significant: |z| > 2):")
+        for k, r in enumerate(runs):
+            print(f"  run_{k} = {r}")
+        print(means.to_string(index=False))
+        structure = compare_structure(runs)
+        if structure is not None:
+            print("\nstructure (steady state):")
+            print(structure.to_string())
+    out = Path(args.output or "compare.png")
+    plot_timeseries(runs, out, labels=[f"run_{k}" for k in range(len(runs))])
+    print(f"\nwrote {out}")
+    for k, r in enumerate(runs[1:], start=1):
+        if (runs[0] / "dump.lammpstrj").exists() and (r / "dump.lammpstrj").exists():
+            verdict = compare_dumps(runs[0], r, rtol=args.rtol, atol=args.atol)
+            print(f"dumps run_0 vs run_{k}: {verdict.pop('verdict')} {verdict}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
@@ -144,6 +239,36 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="PNG path (default: RUN_DIR/snapshot_<step>.png)")
     p.set_defaults(func=cmd_snapshot)
 
+    p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)")
+    p.add_argument("matrix", help="matrix TOML file")
+    p.add_argument("-o", "--output", required=True, help="sweep directory")
+    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: number of cores)")
+    p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
+    p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
+    p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_sweep)
+
+    p = sub.add_parser("results", help="a sweep's results table")
+    p.add_argument("sweep_dir")
+    p.set_defaults(func=cmd_results)
+
+    p = sub.add_parser("plot", help="PNG of a sweep: stress against an axis, or time series of runs")
+    p.add_argument("sweep_dir")
+    p.add_argument("--x", help="axis on the horizontal, e.g. friction.mu")
+    p.add_argument("--group", help="one line per value of this axis")
+    p.add_argument("--y", default="tau_plate_total_Pa", help="results column (default tau_plate_total_Pa)")
+    p.add_argument("--timeseries", nargs="+", metavar="KEY", help="overlay the time series of these run keys")
+    p.add_argument("-o", "--output", help="PNG path")
+    p.set_defaults(func=cmd_plot)
+
+    p = sub.add_parser("compare", help="runs side by side: means, significance, time series, dumps")
+    p.add_argument("runs", nargs="+")
+    p.add_argument("-o", "--output", help="PNG of the overlaid time series (default compare.png)")
+    p.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance of the dump comparison")
+    p.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (units of d / F_u)")
+    p.set_defaults(func=cmd_compare)
+
     p = sub.add_parser("validate", help="check a scene file; list every problem")
     _scene_args(p)
     p.set_defaults(func=cmd_validate)
@@ -161,6 +286,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except DeckError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except MatrixError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
 

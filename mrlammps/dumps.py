@@ -50,3 +50,25 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
         row.update({f"W_{c}_Pa": -s / volume * stress_pa for c, s in zip(COMPONENTS, sums)})
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def iter_frames(path: str | Path):
+    """Frames of a LAMMPS text dump at full precision: (step, box_lines, columns, float64
+    array sorted by atom id). MDAnalysis keeps positions in float32, too coarse to tell
+    identical runs from nearly identical ones."""
+    with open(path) as fh:
+        while True:
+            line = fh.readline()
+            if not line:
+                return
+            if not line.startswith("ITEM: TIMESTEP"):
+                continue
+            step = int(fh.readline())
+            fh.readline()  # ITEM: NUMBER OF ATOMS
+            n = int(fh.readline())
+            box = [fh.readline() for _ in range(4)]
+            columns = fh.readline().split()[2:]
+            data = np.loadtxt(fh, max_rows=n, ndmin=2)
+            if "id" in columns:
+                data = data[np.argsort(data[:, columns.index("id")])]
+            yield step, box, columns, data

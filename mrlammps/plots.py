@@ -1,0 +1,94 @@
+"""Figures where people look rather than read (matplotlib, PNG, headless)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pandas as pd
+
+
+def _pyplot():
+    import matplotlib  # noqa: PLC0415
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    return plt
+
+
+def plot_sweep(
+    table: pd.DataFrame, x: str, out_png: str | Path, *, group: str | None = None, y: str = "tau_plate_total_Pa"
+) -> Path:
+    """y (with its standard error) against axis x, one line per value of ``group``;
+    replicate seeds are averaged."""
+    import numpy as np  # noqa: PLC0415
+
+    for col in [x, y] + ([group] if group else []):
+        if col not in table.columns:
+            raise ValueError(f"no column {col!r} in the results; have: {', '.join(map(str, table.columns))}")
+    done = table[table["status"] == "completed"]
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    groups = done.groupby(group) if group else [(None, done)]
+    for value, g in groups:
+        agg = g.groupby(x).agg(mean=(y, "mean"), sem=(f"{y}_sem", lambda s: float(np.sqrt((s**2).sum())) / len(s)))
+        label = f"{group} = {value}" if group else None
+        ax.errorbar(agg.index, agg["mean"], yerr=agg["sem"], marker="o", capsize=3, label=label)
+    ax.set_xlabel(x)
+    ax.set_ylabel(y.replace("_Pa", " (Pa)"))
+    ax.axhline(0, color="0.8", lw=0.8)
+    if group:
+        ax.legend()
+    ax.set_title("mean ± blocked standard error")
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    plt.close(fig)
+    return out_png
+
+
+def plot_timeseries(
+    run_dirs: list[str | Path], out_png: str | Path, *, column: str = "tau_plate_total_Pa", labels: list[str] | None = None
+) -> Path:
+    """Overlaid stress time series of several runs; the averaging window is shaded."""
+    import json  # noqa: PLC0415
+
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for k, run_dir in enumerate(run_dirs):
+        ts = read_timeseries(run_dir)
+        label = labels[k] if labels else str(run_dir)
+        ax.plot(ts["time_s"] * 1e3, ts[column], lw=1, label=label)
+        window = json.loads((Path(run_dir) / "summary.json").read_text()).get("averaging_window_s")
+        if window and k == 0:
+            ax.axvspan(window[0] * 1e3, window[1] * 1e3, color="0.93", zorder=0, label="averaging window")
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel(column.replace("_Pa", " (Pa)"))
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    plt.close(fig)
+    return out_png
+
+
+def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
+    """One run's stress against time, split by contribution."""
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    ts = read_timeseries(run_dir)
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(7, 4.2))
+    for col in [c for c in ts.columns if c.startswith(f"tau_{kind}_")]:
+        name = col.removeprefix(f"tau_{kind}_").removesuffix("_Pa")
+        ax.plot(ts["time_s"] * 1e3, ts[col], lw=2 if name == "total" else 1, label=name)
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel(f"tau_{kind} (Pa)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    plt.close(fig)
+    return out_png

@@ -1,0 +1,458 @@
+"""Condition matrices: a base scene plus axes, run in parallel, resumable, one results table.
+
+A matrix file (TOML):
+
+    name = "fig6"
+    base = "base.toml"                 # optional: a scene file (relative to this file)
+    [set]                              # optional overrides applied to the base
+    "run.time_s" = 0.05
+    [axes]                             # Cartesian product of the listed values
+    "friction.mu" = [0.2, 0.3, 0.4]
+    "field.H_kA_per_m" = [34, 171]
+    [[zip]]                            # fields that vary together (equal-length lists)
+    "shear.rate_per_s" = [60, 100]
+    "system.volume_fraction" = [0.1, 0.2]
+
+Every run's directory is ``runs/<key>``, where the key hashes the fully resolved scene,
+the package's physics version and the engine's files (deck template, plugin sources,
+LAMMPS version): an overlapping sweep reuses finished runs, and a run is never reused
+after anything that could change its result. Each run holds a lock while it runs
+(released by the OS if its process dies); finished runs and the results table are
+written atomically, so ``kill -9`` loses at most the runs in flight.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import hashlib
+import importlib.metadata
+import itertools
+import json
+import os
+import shutil
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable
+
+import pandas as pd
+
+from mrlammps import PHYSICS_VERSION
+from mrlammps.scene import DEFAULT_SCENE, SceneError, apply_overrides, read_scene_dict, scene_from_dict
+
+MANIFEST = "sweep.json"
+RESULTS = "results"
+RUNS = "runs"
+LOCK = ".lock"
+
+
+class MatrixError(ValueError):
+    pass
+
+
+@dataclass
+class Matrix:
+    name: str
+    base: dict[str, Any]
+    axes: dict[str, list[Any]] = field(default_factory=dict)
+    zips: list[dict[str, list[Any]]] = field(default_factory=list)
+
+    @property
+    def axis_fields(self) -> list[str]:
+        return list(self.axes) + [f for group in self.zips for f in group]
+
+
+@dataclass
+class RunSpec:
+    key: str
+    values: dict[str, Any]  # axis field -> value
+    scene_data: dict[str, Any]  # resolved scene, plain data
+
+    @property
+    def label(self) -> str:
+        return ", ".join(f"{k}={v}" for k, v in self.values.items()) or "base"
+
+
+def load_matrix(path: str | Path) -> Matrix:
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text())
+    except FileNotFoundError:
+        raise MatrixError(f"no such matrix file: {path}") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise MatrixError(f"{path}: not valid TOML: {exc}") from None
+    unknown = set(data) - {"name", "base", "set", "axes", "zip"}
+    if unknown:
+        raise MatrixError(f"{path}: unknown top-level keys {sorted(unknown)} (allowed: name, base, set, axes, zip)")
+    base_path = (path.parent / data["base"]) if "base" in data else DEFAULT_SCENE
+    base = read_scene_dict(base_path)
+    overrides = [f"{k}={_toml_value(v)}" for k, v in (data.get("set") or {}).items()]
+    base = apply_overrides(base, overrides)
+    axes = data.get("axes") or {}
+    zips = data.get("zip") or []
+    for fname, values in axes.items():
+        if not isinstance(values, list) or not values:
+            raise MatrixError(f"{path}: axes.{fname!r} must be a non-empty list")
+    for k, group in enumerate(zips):
+        lengths = {len(v) if isinstance(v, list) else -1 for v in group.values()}
+        if len(lengths) != 1 or -1 in lengths or 0 in lengths:
+            raise MatrixError(f"{path}: zip group {k + 1}: every field needs a list, all of the same length")
+    fields = list(axes) + [f for g in zips for f in g]
+    dup = {f for f in fields if fields.count(f) > 1}
+    if dup:
+        raise MatrixError(f"{path}: fields on more than one axis: {sorted(dup)}")
+    name = str(data.get("name", path.stem))
+    return Matrix(name=name, base=base, axes=axes, zips=zips)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        return json.dumps(v)
+    return repr(v)
+
+
+def engine_fingerprint() -> str:
+    """Hash of everything besides the scene that decides a run's result."""
+    from mrlammps.deck import template_dir  # noqa: PLC0415
+    from mrlammps.plugin import SOURCES_DIR  # noqa: PLC0415
+
+    h = hashlib.sha256(f"physics {PHYSICS_VERSION}".encode())
+    try:
+        h.update(importlib.metadata.version("lammps").encode())
+    except importlib.metadata.PackageNotFoundError:
+        pass
+    for folder in (template_dir(), Path(SOURCES_DIR)):
+        for f in sorted(folder.iterdir()):
+            if f.suffix in {".j2", ".cpp", ".h"}:
+                h.update(f.name.encode() + f.read_bytes())
+    return h.hexdigest()
+
+
+def run_key(scene_data: dict[str, Any], fingerprint: str) -> str:
+    blob = json.dumps(scene_data, sort_keys=True) + fingerprint
+    return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def expand(matrix: Matrix) -> list[RunSpec]:
+    """Every run of the matrix, validated (all problems reported before anything runs)."""
+    axis_lists = [[(f, v) for v in values] for f, values in matrix.axes.items()]
+    zip_lists = [[tuple(zip(group, combo)) for combo in zip(*group.values())] for group in matrix.zips]
+    fingerprint = engine_fingerprint()
+    specs, problems, seen = [], [], set()
+    for combo in itertools.product(*axis_lists, *zip_lists):
+        values: dict[str, Any] = {}
+        for item in combo:
+            if isinstance(item[0], tuple):
+                values.update(dict(item))
+            else:
+                values[item[0]] = item[1]
+        data = apply_overrides(matrix.base, [f"{k}={_toml_value(v)}" for k, v in values.items()])
+        label = ", ".join(f"{k}={v}" for k, v in values.items())
+        try:
+            scene = scene_from_dict(data, label or "base")
+        except SceneError as exc:
+            problems.extend(f"[{label or 'base'}] {p}" for p in exc.problems)
+            continue
+        resolved = scene.resolved()
+        key = run_key(resolved, fingerprint)
+        if key in seen:
+            continue
+        seen.add(key)
+        specs.append(RunSpec(key=key, values=values, scene_data=resolved))
+    if problems:
+        raise SceneError(problems, f"matrix {matrix.name}")
+    return specs
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
+def run_status(run_dir: Path) -> str | None:
+    """Status of a finished run ("completed"/"failed"), or None if absent or unfinished."""
+    summary = run_dir / "summary.json"
+    if not summary.exists():
+        return None
+    status = json.loads(summary.read_text()).get("status")
+    return status if status in ("completed", "failed") else None
+
+
+def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = False) -> dict[str, Any]:
+    """Run one scene into run_dir (worker side; picklable). Holds an exclusive lock on the
+    directory while running, so a resumed sweep never runs the same key twice at once."""
+    from mrlammps.simulation import run_scene  # noqa: PLC0415
+
+    _die_with_parent()
+    run_dir_p = Path(run_dir)
+    run_dir_p.mkdir(parents=True, exist_ok=True)
+    with open(run_dir_p / LOCK, "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # waits if another live process holds this run
+        status = run_status(run_dir_p)
+        if status == "completed" or (status == "failed" and not retry_failed):
+            return {"status": status, "reused": True}
+        for child in run_dir_p.iterdir():  # leftovers of a run that died: start clean
+            if child.name != LOCK:
+                shutil.rmtree(child) if child.is_dir() else child.unlink()
+        started = time.perf_counter()
+        try:
+            result = run_scene(scene_from_dict(scene_data), run_dir_p, progress=False)
+            return {"status": result.status, "reused": False, "error": result.summary.get("error")}
+        except Exception as exc:  # a run that cannot even start is a failed run, not a dead sweep
+            summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
+                       "provenance": {"wall_s": time.perf_counter() - started}}
+            _atomic_write(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
+            return {"status": "failed", "reused": False, "error": summary["error"]}
+
+
+def _die_with_parent() -> None:
+    """Linux: a worker process is killed when the sweep process dies (kill -9 included)."""
+    try:
+        import ctypes  # noqa: PLC0415
+        import signal  # noqa: PLC0415
+
+        ctypes.CDLL("libc.so.6").prctl(1, signal.SIGKILL)  # PR_SET_PDEATHSIG
+    except Exception:  # noqa: BLE001  - best effort; the run lock still prevents double runs
+        pass
+
+
+def write_manifest(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec]) -> None:
+    manifest = {
+        "name": matrix.name,
+        "axes": matrix.axis_fields,
+        "runs": [{"key": s.key, "values": s.values, "dir": f"{RUNS}/{s.key}"} for s in specs],
+    }
+    _atomic_write(sweep_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+
+
+def collect(sweep_dir: str | Path) -> pd.DataFrame:
+    """The tidy results table: one row per run of the manifest."""
+    sweep_dir = Path(sweep_dir)
+    manifest = json.loads((sweep_dir / MANIFEST).read_text())
+    rows = []
+    for run in manifest["runs"]:
+        row: dict[str, Any] = dict(run["values"])
+        row["key"] = run["key"]
+        summary_path = sweep_dir / run["dir"] / "summary.json"
+        if summary_path.exists():
+            s = json.loads(summary_path.read_text())
+            row["status"] = s.get("status")
+            row["error"] = s.get("error")
+            prov = s.get("provenance", {})
+            row["wall_s"] = prov.get("wall_s")
+            row["steps_per_s"] = prov.get("steps_per_s")
+            for name, stat in (s.get("steady_state") or {}).items():
+                row[name] = stat["mean"]
+                row[f"{name}_sem"] = stat["sem"]
+            for name, value in ((s.get("structure") or {}).get("steady_state") or {}).items():
+                if isinstance(value, (int, float)) and name not in ("step", "time_s"):
+                    row[f"structure_{name}"] = value
+        else:
+            row["status"] = "pending"
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def write_results(sweep_dir: Path) -> pd.DataFrame:
+    table = collect(sweep_dir)
+    stored = table.copy()
+    for col in stored.columns:  # an axis mixing numbers and words ("auto") is stored as text
+        if stored[col].dtype == object and len({type(v) for v in stored[col].dropna()}) > 1:
+            stored[col] = stored[col].astype(str)
+    for suffix, writer in ((".parquet", lambda p: stored.to_parquet(p, index=False)),
+                           (".csv", lambda p: stored.to_csv(p, index=False))):
+        final = sweep_dir / f"{RESULTS}{suffix}"
+        tmp = sweep_dir / f".{RESULTS}.{os.getpid()}{suffix}"
+        writer(tmp)
+        os.replace(tmp, final)
+    return table
+
+
+class _LocalExecutor:
+    def __init__(self, jobs: int):
+        import multiprocessing  # noqa: PLC0415
+        from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
+
+        # spawn: each worker starts a clean interpreter (one LAMMPS/MPI per process).
+        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+
+    def submit(self, fn, *args):
+        return self.pool.submit(fn, *args)
+
+    def as_completed(self, futures):
+        from concurrent.futures import as_completed  # noqa: PLC0415
+
+        return as_completed(futures)
+
+    def close(self):
+        self.pool.shutdown(wait=False, cancel_futures=True)
+
+
+class _DaskExecutor:
+    def __init__(self, address: str):
+        try:
+            from distributed import Client  # noqa: PLC0415
+        except ImportError as exc:
+            raise MatrixError('--scheduler needs Dask: pip install "mrlammps[cluster]"') from exc
+        self.client = Client(address)
+
+    def submit(self, fn, *args):
+        return self.client.submit(fn, *args, pure=False)
+
+    def as_completed(self, futures):
+        from distributed import as_completed  # noqa: PLC0415
+
+        return as_completed(futures)
+
+    def close(self):
+        self.client.close()
+
+
+def run_sweep(
+    matrix_path: str | Path,
+    sweep_dir: str | Path,
+    *,
+    jobs: int | None = None,
+    scheduler: str | None = None,
+    retry_failed: bool = False,
+    dry_run: bool = False,
+    progress: bool = True,
+    on_event: Callable[[str, RunSpec, dict], None] | None = None,
+) -> pd.DataFrame:
+    """Run (or resume) a matrix into sweep_dir and return the results table."""
+    matrix = load_matrix(matrix_path)
+    specs = expand(matrix)
+    sweep_dir = Path(sweep_dir)
+    (sweep_dir / RUNS).mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(matrix_path, sweep_dir / "matrix.toml") if not (sweep_dir / "matrix.toml").exists() else None
+    write_manifest(sweep_dir, matrix, specs)
+    if dry_run:
+        from mrlammps.simulation import prepare, resolve_plugin  # noqa: PLC0415
+
+        plugin_path, _ = resolve_plugin()
+        for spec in specs:
+            prepare(scene_from_dict(spec.scene_data), sweep_dir / RUNS / spec.key / "deck", plugin_path)
+        return collect(sweep_dir)
+
+    todo = []
+    for spec in specs:
+        status = run_status(sweep_dir / RUNS / spec.key)
+        if status == "completed" or (status == "failed" and not retry_failed):
+            continue
+        todo.append(spec)
+    done_before = len(specs) - len(todo)
+    if todo:
+        # Build the plugin once here, not in every worker at the same time.
+        from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
+
+        resolve_plugin()
+    executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs or os.cpu_count() or 1)
+    bar = _SweepProgress(len(specs), done_before, progress)
+    try:
+        futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed): s
+                   for s in todo}
+        running = {s.key: s for s in todo}  # submitted, not finished (queued or running)
+        bar.update(running)
+        for fut in executor.as_completed(list(futures)):
+            spec = futures[fut]
+            try:
+                outcome = fut.result()
+            except Exception as exc:  # noqa: BLE001  - a crashed worker: record, go on
+                outcome = {"status": "failed", "error": f"worker died: {exc}"}
+                if run_status(sweep_dir / RUNS / spec.key) is None:
+                    _atomic_write(sweep_dir / RUNS / spec.key / "summary.json",
+                                  json.dumps({"status": "failed", "error": outcome["error"]}) + "\n")
+            running.pop(spec.key, None)
+            bar.finished(outcome["status"], running)
+            table = write_results(sweep_dir)
+            if MU_AXIS in matrix.axis_fields:
+                write_optima(sweep_dir, table)
+            if on_event:
+                on_event(outcome["status"], spec, outcome)
+    finally:
+        bar.close()
+        executor.close()
+    table = write_results(sweep_dir)
+    if MU_AXIS in matrix.axis_fields:
+        write_optima(sweep_dir, table)
+    return table
+
+
+MU_AXIS = "friction.mu"
+
+
+def friction_optima(
+    table: pd.DataFrame, y: str = "tau_plate_total_Pa", n_boot: int = 2000, seed: int = 0
+) -> pd.DataFrame:
+    """The friction coefficient of largest stress per group of the other axes, with a
+    parametric bootstrap over the runs' error bars: each resample draws every run's mean
+    from N(mean, sem) and takes the argmax; the spread of those argmaxes is the uncertainty."""
+    import numpy as np  # noqa: PLC0415
+
+    if y not in table.columns:
+        return pd.DataFrame()
+    done = table[table["status"] == "completed"].dropna(subset=[y])
+    # Seeds are replicates: averaged, not grouped.
+    axis_cols = [c for c in table.columns if "." in c and c not in (MU_AXIS, "system.seed")]
+    groups = done.groupby(axis_cols, dropna=False) if axis_cols else [((), done)]
+    rng = np.random.default_rng(seed)
+    rows = []
+    for key, g in groups:
+        g = g.groupby(MU_AXIS, as_index=False).agg(
+            mean=(y, "mean"), sem=(f"{y}_sem", lambda s: float(np.sqrt((s**2).sum())) / len(s))
+        )
+        if len(g) < 2:
+            continue
+        mus, means, sems = g[MU_AXIS].to_numpy(), g["mean"].to_numpy(), g["sem"].fillna(0).to_numpy()
+        draws = rng.normal(means, sems, size=(n_boot, len(mus)))
+        picks = mus[np.argmax(draws, axis=1)]
+        row = dict(zip(axis_cols, key if isinstance(key, tuple) else (key,)))
+        row.update({
+            "mu_opt": float(mus[np.argmax(means)]),
+            f"{y}_at_opt": float(means.max()),
+            "mu_opt_p16": float(np.percentile(picks, 16)),
+            "mu_opt_p84": float(np.percentile(picks, 84)),
+            "p_at_edge": float(np.mean((picks == mus.min()) | (picks == mus.max()))),
+            "n_mu": len(mus),
+        })
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def write_optima(sweep_dir: Path, table: pd.DataFrame) -> None:
+    optima = friction_optima(table)
+    tmp = sweep_dir / f".optima.{os.getpid()}.csv"
+    optima.to_csv(tmp, index=False)
+    os.replace(tmp, sweep_dir / "optima.csv")
+
+
+class _SweepProgress:
+    def __init__(self, total: int, done: int, enabled: bool):
+        self.failed = 0
+        self.bar = None
+        if enabled:
+            import sys  # noqa: PLC0415
+
+            from tqdm import tqdm  # noqa: PLC0415
+
+            self.bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True)
+
+    def update(self, running: dict[str, RunSpec]) -> None:
+        if self.bar is not None:
+            current = "; ".join(s.label for s in list(running.values())[:2])
+            self.bar.set_postfix_str(f"in flight {len(running)}, failed {self.failed} | {current}")
+
+    def finished(self, status: str, running: dict[str, RunSpec]) -> None:
+        if status == "failed":
+            self.failed += 1
+        if self.bar is not None:
+            self.bar.update(1)
+        self.update(running)
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()

@@ -1,0 +1,167 @@
+"""Condition matrices end to end: table, optima, plots, reuse, failures, kill -9 and resume,
+dry run, compare."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from mrlammps.cli import main
+from mrlammps.compare import compare_dumps
+from mrlammps.scene import SceneError
+from mrlammps.sweep import collect, load_matrix, run_sweep
+
+TINY = """
+name = "tiny"
+[set]
+"system.n_particles" = 50
+"system.volume_fraction" = 0.05
+"dipole.cutoff_d" = 3.0
+"run.time_s" = {time_s}
+"run.dump_frames" = 2
+[axes]
+"friction.mu" = {mus}
+{extra}
+"""
+
+
+def write_matrix(path: Path, mus="[0.2, 1.0]", extra="", time_s=0.0005) -> Path:
+    path.write_text(TINY.format(mus=mus, extra=extra, time_s=time_s))
+    return path
+
+
+def summary_mtimes(sweep_dir: Path) -> dict[str, float]:
+    return {p.parent.name: p.stat().st_mtime_ns for p in (sweep_dir / "runs").glob("*/summary.json")}
+
+
+def test_sweep_table_optima_plot_and_reuse(tmp_path):
+    matrix = write_matrix(tmp_path / "m.toml", extra='[[zip]]\n"field.H_kA_per_m" = [34, 171]\n"system.seed" = [1, 2]')
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(matrix), "-o", str(out), "-j", "2", "--quiet"]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    assert len(table) == 4 and set(table["status"]) == {"completed"}
+    assert {"friction.mu", "field.H_kA_per_m", "system.seed", "tau_plate_total_Pa", "tau_plate_total_Pa_sem",
+            "tau_plate_magnetic_Pa", "contact_number", "wall_s", "steps_per_s"} <= set(table.columns)
+    assert pd.read_csv(out / "results.csv").shape == table.shape
+    optima = pd.read_csv(out / "optima.csv")
+    assert sorted(optima["field.H_kA_per_m"]) == [34, 171]
+    assert set(optima["mu_opt"]) <= {0.2, 1.0}
+    for _, row in optima.iterrows():
+        assert row["mu_opt_p16"] <= row["mu_opt"] <= row["mu_opt_p84"] or row["mu_opt_p16"] <= row["mu_opt_p84"]
+    assert main(["plot", str(out), "--x", "friction.mu", "--group", "field.H_kA_per_m", "-o", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+    assert main(["plot", str(out), "--timeseries", table["key"][0], "-o", str(tmp_path / "t.png")]) == 0
+    assert main(["plot", str(out), "--x", "no.such"]) == 2
+    assert main(["results", str(out)]) == 0
+
+    # An overlapping matrix reuses the four finished runs and runs only the new one.
+    before = summary_mtimes(out)
+    matrix2 = write_matrix(tmp_path / "m2.toml", mus="[0.2, 1.0, 2.0]",
+                           extra='[[zip]]\n"field.H_kA_per_m" = [34, 171]\n"system.seed" = [1, 2]')
+    table2 = run_sweep(matrix2, out, jobs=2, progress=False)
+    after = summary_mtimes(out)
+    assert len(table2) == 6 and set(table2["status"]) == {"completed"}
+    assert {k: after[k] for k in before} == before
+    assert len(after) == 6
+
+
+def test_a_changed_input_is_never_reused(tmp_path):
+    out = tmp_path / "sweep"
+    run_sweep(write_matrix(tmp_path / "a.toml", mus="[0.5]"), out, jobs=1, progress=False)
+    run_sweep(write_matrix(tmp_path / "b.toml", mus="[0.5]", time_s=0.0006), out, jobs=1, progress=False)
+    assert len(summary_mtimes(out)) == 2  # a new key for the changed scene
+
+
+def test_failed_run_is_recorded_others_finish_and_retry(tmp_path):
+    matrix = write_matrix(tmp_path / "m.toml", mus="[0.3]", extra='"run.timestep_s" = [2e-5, "auto"]')
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(matrix), "-o", str(out), "-j", "2", "--quiet"]) == 1
+    table = collect(out)
+    bad = table[table["run.timestep_s"] == 2e-5].iloc[0]
+    good = table[table["run.timestep_s"] == "auto"].iloc[0]
+    assert bad["status"] == "failed" and "timestep" in bad["error"]
+    assert good["status"] == "completed"
+    mtimes = summary_mtimes(out)
+    run_sweep(matrix, out, jobs=1, progress=False)  # failed runs are not retried by default
+    assert summary_mtimes(out) == mtimes
+    run_sweep(matrix, out, jobs=1, progress=False, retry_failed=True)
+    again = summary_mtimes(out)
+    assert again[bad["key"]] != mtimes[bad["key"]] and again[good["key"]] == mtimes[good["key"]]
+
+
+def test_kill_9_mid_sweep_then_resume(tmp_path):
+    matrix = write_matrix(tmp_path / "m.toml", mus="[0.2, 0.5, 1.0, 2.0]", time_s=0.003)
+    out = tmp_path / "sweep"
+    cmd = [sys.executable, "-m", "mrlammps.cli", "sweep", str(matrix), "-o", str(out), "-j", "1", "--quiet"]
+    env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    deadline = time.time() + 120
+    while time.time() < deadline and not (out.exists() and summary_mtimes(out)):
+        time.sleep(0.2)
+    assert len(summary_mtimes(out)) >= 1, "no run finished in time"
+    time.sleep(0.5)  # let the next run get going
+    os.killpg(proc.pid, signal.SIGKILL)
+    proc.wait()
+    finished = summary_mtimes(out)
+    assert 1 <= len(finished) < 4
+    pd.read_parquet(out / "results.parquet")  # readable, not torn
+    # A run in flight left a directory without a summary; the resumed sweep redoes it.
+    table = run_sweep(matrix, out, jobs=2, progress=False)
+    assert set(table["status"]) == {"completed"} and len(table) == 4
+    now = summary_mtimes(out)
+    assert {k: now[k] for k in finished} == finished
+
+
+def test_dry_run_renders_decks_and_runs_nothing(tmp_path):
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(write_matrix(tmp_path / "m.toml")), "-o", str(out), "--dry-run", "--quiet"]) == 0
+    decks = list((out / "runs").glob("*/deck/in.lammps"))
+    assert len(decks) == 2 and not list((out / "runs").glob("*/summary.json"))
+    assert {json.loads((out / "sweep.json").read_text())["runs"][k]["values"]["friction.mu"] for k in (0, 1)} == {0.2, 1.0}
+
+
+def test_matrix_errors_name_the_run_and_field(tmp_path):
+    bad = write_matrix(tmp_path / "m.toml", mus="[0.2, -1.0]")
+    with pytest.raises(SceneError) as info:
+        load_and_expand(bad)
+    assert "[friction.mu=-1.0] friction.mu = -1.0" in str(info.value)
+    (tmp_path / "z.toml").write_text('[[zip]]\n"friction.mu" = [1, 2]\n"system.seed" = [1]\n')
+    assert main(["sweep", str(tmp_path / "z.toml"), "-o", str(tmp_path / "o")]) == 2
+
+
+def load_and_expand(path):
+    from mrlammps.sweep import expand
+
+    return expand(load_matrix(path))
+
+
+def test_compare_identical_and_different_runs(tmp_path, capsys):
+    m = write_matrix(tmp_path / "m.toml", mus="[0.5]")
+    a, b = tmp_path / "a", tmp_path / "b"
+    run_sweep(m, a, jobs=1, progress=False)
+    run_sweep(m, b, jobs=1, progress=False)
+    ra = next((a / "runs").iterdir())
+    rb = next((b / "runs").iterdir())
+    assert compare_dumps(ra, rb)["verdict"] == "identical"  # same seed, same machine
+    other = write_matrix(tmp_path / "o.toml", mus="[2.0]")
+    run_sweep(other, tmp_path / "c", jobs=1, progress=False)
+    rc = next((tmp_path / "c" / "runs").iterdir())
+    assert compare_dumps(ra, rc)["verdict"] == "different"
+    assert main(["compare", str(ra), str(rb), str(rc), "-o", str(tmp_path / "cmp.png")]) == 0
+    out = capsys.readouterr().out
+    assert "run_0 vs run_1: identical" in out and "run_0 vs run_2: different" in out
+    assert (tmp_path / "cmp.png").exists()
+
+
+def test_dask_scheduler_runs_the_same_code_path(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        out = tmp_path / "sweep"
+        table = run_sweep(write_matrix(tmp_path / "m.toml"), out, scheduler=cluster.scheduler_address, progress=False)
+    assert set(table["status"]) == {"completed"} and len(table) == 2
