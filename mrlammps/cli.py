@@ -69,16 +69,12 @@ def _parse_time_s(text: str) -> float:
     return float(text)
 
 
-def cmd_analyze(args) -> int:
+def _analyze_one(run_dir: Path):
     import json  # noqa: PLC0415
     import os  # noqa: PLC0415
 
     from mrlammps.analysis import analyze_run  # noqa: PLC0415
 
-    run_dir = Path(args.run_dir)
-    if not (run_dir / "summary.json").exists():
-        print(f"error: {run_dir} is not a run directory (no summary.json)", file=sys.stderr)
-        return 2
     frame = analyze_run(run_dir)
     structure = json.loads((run_dir / "structure_summary.json").read_text())
     summary_path = run_dir / "summary.json"
@@ -87,8 +83,28 @@ def cmd_analyze(args) -> int:
     tmp = summary_path.with_name("summary.json.tmp")
     tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
     os.replace(tmp, summary_path)
+    return frame
+
+
+def cmd_analyze(args) -> int:
+    target = Path(args.run_dir)
+    if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
+        from mrlammps.sweep import RUNS, run_status, write_results  # noqa: PLC0415
+
+        done = 0
+        for run_dir in sorted((target / RUNS).iterdir()):
+            if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists():
+                _analyze_one(run_dir)
+                done += 1
+        write_results(target)
+        print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
+        return 0
+    if not (target / "summary.json").exists():
+        print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
+        return 2
+    frame = _analyze_one(target)
     last = frame.iloc[-1]
-    print(f"{run_dir}: {len(frame)} frames analysed -> structure.parquet, structure_summary.json, structure.png "
+    print(f"{target}: {len(frame)} frames analysed -> structure.parquet, structure_summary.json, structure.png "
           "(also added to summary.json under \"structure\")")
     print(
         f"last frame: contact number {last['contact_number']:.2f}, {int(last['n_clusters'])} clusters, "
@@ -202,6 +218,12 @@ def cmd_compare(args) -> int:
     out = Path(args.output or "compare.png")
     plot_timeseries(runs, out, labels=[f"run_{k}" for k in range(len(runs))])
     print(f"\nwrote {out}")
+    if structure is not None:
+        from mrlammps.plots import plot_rdfs  # noqa: PLC0415
+
+        gr_png = out.with_name(out.stem + "_gr.png")
+        plot_rdfs(runs, gr_png, labels=[f"run_{k}" for k in range(len(runs))])
+        print(f"wrote {gr_png} (g(r) at the last analysed time)")
     for k, r in enumerate(runs[1:], start=1):
         if (runs[0] / "dump.lammpstrj").exists() and (r / "dump.lammpstrj").exists():
             verdict = compare_dumps(runs[0], r, rtol=args.rtol, atol=args.atol)
@@ -228,8 +250,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("analyze", help="microstructure of a run's dumps: g(r), clusters, shapes, dip angles")
-    p.add_argument("run_dir")
+    p = sub.add_parser("analyze", help="microstructure of a run's (or every sweep run's) dumps")
+    p.add_argument("run_dir", help="a run directory or a sweep directory")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("snapshot", help="PNG of one dump frame (top and side views, coloured by cluster type)")

@@ -92,3 +92,23 @@ def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") ->
     fig.savefig(out_png, dpi=120)
     plt.close(fig)
     return out_png
+
+
+def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
+    """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
+    import json  # noqa: PLC0415
+
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(6, 4.2))
+    for k, run_dir in enumerate(run_dirs):
+        g = json.loads((Path(run_dir) / "structure_summary.json").read_text())["g_r"]
+        last = [key for key in g if key != "r_d"][-1]
+        ax.plot(g["r_d"], g[last], lw=1, label=f"{labels[k] if labels else run_dir} ({last})")
+    ax.set_xlabel("r / d")
+    ax.set_ylabel("g(r)")
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    plt.close(fig)
+    return out_png

@@ -165,3 +165,14 @@ def test_dask_scheduler_runs_the_same_code_path(tmp_path):
         out = tmp_path / "sweep"
         table = run_sweep(write_matrix(tmp_path / "m.toml"), out, scheduler=cluster.scheduler_address, progress=False)
     assert set(table["status"]) == {"completed"} and len(table) == 2
+
+
+def test_analyze_a_sweep_adds_structure_to_the_table(tmp_path, capsys):
+    out = tmp_path / "sweep"
+    run_sweep(write_matrix(tmp_path / "m.toml"), out, jobs=2, progress=False)
+    assert main(["analyze", str(out)]) == 0
+    table = pd.read_parquet(out / "results.parquet")
+    assert "structure_contact_number" in table.columns and table["structure_contact_number"].notna().all()
+    runs = sorted((out / "runs").iterdir())
+    assert main(["compare", str(runs[0]), str(runs[1]), "-o", str(tmp_path / "c.png")]) == 0
+    assert (tmp_path / "c_gr.png").exists() and "structure (steady state)" in capsys.readouterr().out
