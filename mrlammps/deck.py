@@ -16,7 +16,7 @@ from typing import Any
 import jinja2
 
 from mrlammps import __version__
-from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive
+from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive, multibody_correction
 from mrlammps.hamaker import table_text
 from mrlammps.scene import Scene
 
@@ -30,7 +30,8 @@ TARGET_SAMPLES = 400
 # LAMMPS sub-style names of each force contribution.
 DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/dipole/sf"}
 VDW_STYLE = "table"
-CONTACT_STYLE = "granular"
+CONTACT_STYLE = "granular"  # LAMMPS hertz + mindlin: the default route
+CONTACT_STYLE_PLUGIN = "mr/contact"  # package plugin: normal-force cap and/or per-step spring
 
 
 class DeckError(ValueError):
@@ -180,27 +181,72 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     kn_si = (4 / 3) * mat.youngs_modulus_Pa / (1 - mat.poisson_ratio**2) * math.sqrt(mat.asperity_height_d)
     kn = kn_si * dv.d**2 / dv.force_unit
     kt = 2 / 7 * kn
-    if scene.friction.mu > 0:
-        tangential = f"tangential mindlin {_num(kt)} 0.0 {_num(scene.friction.mu)}"
-        contact_comment = (
-            f"Hertz normal k_n = {kn_si:.6g} Pa (E = {mat.youngs_modulus_Pa:g} Pa, nu = {mat.poisson_ratio:g}, "
-            f"h = {mat.asperity_height_d:g} d) + Mindlin tangential k_t = 2/7 k_n, Coulomb mu = "
-            f"{scene.friction.mu:g}, no damping"
-        )
-        contributions += ["normal", "tangential"]
+    cap = scene.kinetics.normal_force_cap
+    per_step = scene.friction.spring == "per-step"
+    if cap is not None or per_step:
+        # Package pair mr/contact: the same Hertz + Mindlin law as LAMMPS granular (tested
+        # against it step for step), plus the normal-force cap and the per-step spring.
+        if not use_plugin:
+            raise DeckError(
+                "the package's LAMMPS plugin is not available on this machine, and this scene needs it for: "
+                + "; ".join(
+                    ([] if cap is None else ["kinetics.normal_force_cap"])
+                    + (["friction.spring = 'per-step'"] if per_step else [])
+                )
+            )
+        fcap = 0.0
+        notes = []
+        if cap is not None:
+            if not scene.has_dipoles:
+                raise DeckError(
+                    "kinetics.normal_force_cap is a multiple of the largest dipolar pair force "
+                    "F^m_max = 2 F0 c_m(d, 0), which is zero without moments (field.H_kA_per_m or "
+                    "material.saturation_magnetization_A_per_m is 0): unset the cap"
+                )
+            c_m = float(multibody_correction(1.0, 0.0)) if scene.field.multibody_correction else 1.0
+            fcap = cap * 2.0 * dv.F0 * c_m / dv.force_unit
+            notes.append(
+                f"|F_n| capped at {cap:g} F^m_max = {cap:g} x 2 F0 x c_m(d, 0) = {fcap * dv.force_unit:.6g} N "
+                f"(c_m(d, 0) = {c_m:.6g})"
+            )
+        spring = "per-step" if per_step else "accumulated"
+        if per_step:
+            notes.append("tangential spring on each step's increment, F_t = -k_t v_t dt (time-step dependent)")
+        contributions += ["normal", "tangential"] if scene.friction.mu > 0 else ["normal"]
+        contact_style = CONTACT_STYLE_PLUGIN
+        contact_pair = {
+            "name": contact_style,
+            "style_args": contact_style,
+            "coeff_args": f"{_num(kn)} {_num(kt)} {_num(scene.friction.mu)} {_num(fcap)} {spring}",
+            "comment": (
+                f"Hertz normal k_n = {kn_si:.6g} Pa (E = {mat.youngs_modulus_Pa:g} Pa, nu = {mat.poisson_ratio:g}, "
+                f"h = {mat.asperity_height_d:g} d) + Mindlin tangential k_t = 2/7 k_n, Coulomb mu = "
+                f"{scene.friction.mu:g}, no damping (package mr/contact: KN KT MU FCAP SPRING); "
+                + "; ".join(notes)
+            ),
+        }
     else:
-        tangential = "tangential linear_nohistory 0.0 0.0"
-        contact_comment = f"Hertz normal k_n = {kn_si:.6g} Pa, frictionless (mu = 0: no tangential history)"
-        contributions += ["normal"]
-    pairs.append(
-        {
-            "name": CONTACT_STYLE,
-            "style_args": CONTACT_STYLE,
+        if scene.friction.mu > 0:
+            tangential = f"tangential mindlin {_num(kt)} 0.0 {_num(scene.friction.mu)}"
+            contact_comment = (
+                f"Hertz normal k_n = {kn_si:.6g} Pa (E = {mat.youngs_modulus_Pa:g} Pa, nu = {mat.poisson_ratio:g}, "
+                f"h = {mat.asperity_height_d:g} d) + Mindlin tangential k_t = 2/7 k_n, Coulomb mu = "
+                f"{scene.friction.mu:g}, no damping"
+            )
+            contributions += ["normal", "tangential"]
+        else:
+            tangential = "tangential linear_nohistory 0.0 0.0"
+            contact_comment = f"Hertz normal k_n = {kn_si:.6g} Pa, frictionless (mu = 0: no tangential history)"
+            contributions += ["normal"]
+        contact_style = CONTACT_STYLE
+        contact_pair = {
+            "name": contact_style,
+            "style_args": contact_style,
             "coeff_args": f"hertz {_num(kn)} 0.0 {tangential}",
             "comment": contact_comment,
         }
-    )
-    pressure_computes.append({"id": "pres_contact", "substyle": CONTACT_STYLE})
+    pairs.append(contact_pair)
+    pressure_computes.append({"id": "pres_contact", "substyle": contact_style})
 
     thermo_computes = ["c_pair_virial[5]"] + [f"c_{c['id']}[5]" for c in pressure_computes]
     if scene.has_dipoles:

@@ -303,7 +303,6 @@ class Scene(_Section):
 
 # Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
-    ("friction", "spring", "per-step"): "the literal per-step tangential spring",
     ("field", "mutual_induction", True): "mutual induction",
 }
 
@@ -313,8 +312,6 @@ def _not_implemented(scene: Scene) -> list[str]:
     for (section, key, value), what in _UNIMPLEMENTED.items():
         if getattr(getattr(scene, section), key) == value:
             out.append(f"{section}.{key} = {value!r}: {what} is not implemented yet")
-    if scene.kinetics.normal_force_cap is not None:
-        out.append("kinetics.normal_force_cap: the normal-force cap is not implemented yet")
     return out
 
 

@@ -190,6 +190,18 @@ def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[s
             + ("on" if scene.field.multibody_correction else "off")
             + "; the magnetic energy excludes c_m"
         )
+    if scene.friction.spring == "per-step" and scene.friction.mu > 0:
+        notes.append(
+            f"friction.spring = 'per-step' (the paper's literal reading): F_t = -k_t v_t dt, clipped at "
+            f"mu |F_n|, acts on each step's increment only, so below the Coulomb clip the tangential force "
+            f"is proportional to the time step (dt = {deck.timestep.dt_s:.3g} s here): results depend on dt"
+        )
+    if scene.kinetics.normal_force_cap is not None:
+        notes.append(
+            f"kinetics.normal_force_cap = {scene.kinetics.normal_force_cap:g}: |F_n| <= c_cap * 2 F0 c_m(d, 0) "
+            "(pair mr/contact); the Coulomb limit uses the capped |F_n|, the Mindlin stiffness k_t = 2/7 k_n a "
+            "is not capped"
+        )
     if scene.run.timestep_s != "auto" and deck.timestep.dt_s > deck.timestep.bound_s:
         notes.append(
             f"WARNING: run.timestep_s = {deck.timestep.dt_s:.3g} s exceeds the stability bound "

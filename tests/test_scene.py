@@ -49,8 +49,6 @@ def test_cross_field_checks():
 def test_unimplemented_choices_are_refused_not_ignored():
     for override, phrase in [
         ({"field": {"mutual_induction": True}}, "mutual induction"),
-        ({"friction": {"spring": "per-step"}}, "per-step"),
-        ({"kinetics": {"normal_force_cap": 10}}, "normal-force cap"),
     ]:
         text = "\n".join(problems_of(override))
         assert phrase in text and "not implemented" in text, text

@@ -48,6 +48,9 @@ typedef struct {
 } lammpsplugin_t;
 typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
 void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
+// defined in pair_mr_contact.cpp; weak so that this file also builds on its own
+void mrlammps_register_contact(void *lmp, void *handle, void *regfunc, const char *version)
+    __attribute__((weak));
 }
 
 using namespace LAMMPS_NS;
@@ -498,4 +501,7 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
   plugin.info = "mrlammps compute mr/dipole/virial (full 3x3 mr/dipole virial)";
   plugin.creator.v2 = (lammpsplugin_factory2 *) &compute_creator;
   (*register_plugin)(&plugin, lmp);
+
+  // pair mr/contact lives in pair_mr_contact.cpp (same shared object)
+  if (mrlammps_register_contact) mrlammps_register_contact(lmp, handle, regfunc, version_buf);
 }
