@@ -231,6 +231,24 @@ def cmd_compare(args) -> int:
     return 0
 
 
+def cmd_converge(args) -> int:
+    import pandas as pd  # noqa: PLC0415
+
+    from mrlammps.converge import run_convergence  # noqa: PLC0415
+
+    result = run_convergence(args.scene, args.vary, args.output, overrides=args.overrides, jobs=args.jobs,
+                             progress=not args.quiet)
+    view = result[result["observable"] == args.observable][
+        ["axis", "setting", "is_reference", "status", "mean", "error", "noise", "relative_error", "wall_s", "steps_per_s"]
+    ]
+    with pd.option_context("display.width", 200, "display.float_format", "{:.4g}".format):
+        print(f"{args.observable}: error against the most accurate setting of each axis (noise = combined sem)")
+        print(view.to_string(index=False))
+    out = Path(args.output)
+    print(f"wrote {out / 'convergence.csv'}, {out / 'convergence.parquet'}, {out / 'convergence.png'}")
+    return 0 if (result["status"] == "completed").all() else 1
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
@@ -290,6 +308,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance of the dump comparison")
     p.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (units of d / F_u)")
     p.set_defaults(func=cmd_compare)
+
+    p = sub.add_parser("converge", help="error against run time over numerical settings")
+    _scene_args(p)
+    p.add_argument("--vary", action="append", required=True, metavar="FIELD=V1,V2,...",
+                   help="one axis varied around the scene (repeatable); time steps as auto/4, auto, 2*auto")
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: number of cores)")
+    p.add_argument("--observable", default="tau_plate_total_Pa", help="observable printed (all are in the table)")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_converge)
 
     p = sub.add_parser("validate", help="check a scene file; list every problem")
     _scene_args(p)

@@ -194,6 +194,26 @@ def _explain_lammps_error(message: str, deck: Deck) -> tuple[str, str]:
     return (f"LAMMPS stopped with: {message.strip()}", "See log.lammps in the run directory.")
 
 
+def _start_induction(deck: Deck, lmp):
+    """Mutual induction hook (mrlammps.induction): None without it; else the refresher,
+    after solving the moments of the initial configuration."""
+    from mrlammps.induction import make_induction  # noqa: PLC0415
+
+    induction = make_induction(deck)
+    if induction:
+        _refresh_induction(induction, lmp, 0)
+    return induction
+
+
+def _refresh_induction(induction, lmp, step: int) -> None:
+    from mrlammps.induction import InductionNotConverged  # noqa: PLC0415
+
+    try:
+        induction.refresh(lmp)
+    except InductionNotConverged as exc:
+        raise SimulationFailed(str(exc), "Raise field.induction_tolerance or use a weaker law.", step) from None
+
+
 def run_deck(
     deck: Deck,
     run_dir: str | Path,
@@ -225,12 +245,18 @@ def run_deck(
                         "Lower system.volume_fraction or system.n_particles.",
                     )
                 sampler = Sampler(deck)
+                induction = _start_induction(deck, lmp)
                 lmp.command("run 0 post no")
                 row = sampler.sample(lmp)
                 writer.writerow(row)
                 rows.append(row)
+                # Chunks end at every sample and, with mutual induction, every moment refresh.
+                every = [deck.sample_every] + ([induction.every] if induction else [])
                 while steps_done < deck.total_steps:
-                    chunk = min(deck.sample_every, deck.total_steps - steps_done)
+                    if induction and steps_done > 0 and steps_done % induction.every == 0:
+                        _refresh_induction(induction, lmp, steps_done)  # after the sample of this step
+                    boundary = min((steps_done // k + 1) * k for k in every)
+                    chunk = min(boundary, deck.total_steps) - steps_done
                     try:
                         lmp.command(f"run {chunk} post no")
                     except KeyboardInterrupt:
@@ -239,6 +265,9 @@ def run_deck(
                         what, advice = _explain_lammps_error(str(exc), deck)
                         raise SimulationFailed(what, advice, steps_done) from None
                     steps_done = int(lmp.get_thermo("step"))
+                    at_sample = steps_done % deck.sample_every == 0 or steps_done >= deck.total_steps
+                    if not at_sample and status != "interrupted":
+                        continue
                     row = sampler.sample(lmp)
                     writer.writerow(row)
                     fh.flush()

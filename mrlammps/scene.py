@@ -303,7 +303,6 @@ class Scene(_Section):
 
 # Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
-    ("field", "mutual_induction", True): "mutual induction",
 }
 
 

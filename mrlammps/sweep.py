@@ -313,7 +313,7 @@ class _DaskExecutor:
 
 
 def run_sweep(
-    matrix_path: str | Path,
+    matrix_path: str | Path | Matrix,
     sweep_dir: str | Path,
     *,
     jobs: int | None = None,
@@ -323,12 +323,13 @@ def run_sweep(
     progress: bool = True,
     on_event: Callable[[str, RunSpec, dict], None] | None = None,
 ) -> pd.DataFrame:
-    """Run (or resume) a matrix into sweep_dir and return the results table."""
-    matrix = load_matrix(matrix_path)
+    """Run (or resume) a matrix (a file or a Matrix) into sweep_dir; return the results table."""
+    matrix = matrix_path if isinstance(matrix_path, Matrix) else load_matrix(matrix_path)
     specs = expand(matrix)
     sweep_dir = Path(sweep_dir)
     (sweep_dir / RUNS).mkdir(parents=True, exist_ok=True)
-    shutil.copyfile(matrix_path, sweep_dir / "matrix.toml") if not (sweep_dir / "matrix.toml").exists() else None
+    if not isinstance(matrix_path, Matrix) and not (sweep_dir / "matrix.toml").exists():
+        shutil.copyfile(matrix_path, sweep_dir / "matrix.toml")
     write_manifest(sweep_dir, matrix, specs)
     if dry_run:
         from mrlammps.simulation import prepare, resolve_plugin  # noqa: PLC0415

@@ -48,7 +48,6 @@ def test_cross_field_checks():
 
 def test_unimplemented_choices_are_refused_not_ignored():
     for override, phrase in [
-        ({"field": {"mutual_induction": True}}, "mutual induction"),
     ]:
         text = "\n".join(problems_of(override))
         assert phrase in text and "not implemented" in text, text

@@ -1,0 +1,43 @@
+"""Error against run time: parsing, reference choice, and a tiny study end to end."""
+
+import pandas as pd
+import pytest
+
+from mrlammps.cli import main
+from mrlammps.converge import parse_vary, reference_index
+from mrlammps.model import choose_timestep
+from mrlammps.scene import DEFAULT_SCENE, SceneError, load_scene, read_scene_dict
+
+TINY = ["system.n_particles=50", "system.volume_fraction=0.05", "dipole.cutoff_d=3", "run.time_s=0.0006",
+        "run.dump_frames=0"]
+
+
+def test_timesteps_relative_to_auto():
+    base = read_scene_dict(DEFAULT_SCENE)
+    auto = choose_timestep(load_scene()).bound_s
+    field, values, labels = parse_vary("timestep=auto/4,auto,2*auto,1e-8", base)
+    assert field == "run.timestep_s" and labels == ["auto/4", "auto", "2*auto", "1e-8"]
+    assert values == pytest.approx([auto / 4, auto, 2 * auto, 1e-8])
+    assert reference_index(field, values) == 3
+    assert reference_index("dipole.cutoff_d", [3, 6, 4]) == 1
+    assert reference_index("dipole.style", ["sf", "point"]) == 1
+    with pytest.raises(SceneError):
+        parse_vary("timestep=fast", base)
+
+
+def test_convergence_study_end_to_end(tmp_path, capsys):
+    out = tmp_path / "conv"
+    args = ["converge", *sum((["--set", s] for s in TINY), []), "--vary", "timestep=auto/2,auto",
+            "--vary", "dipole.cutoff_d=2.5,3", "-o", str(out), "-j", "2", "--quiet"]
+    assert main(args) == 0
+    table = pd.read_parquet(out / "convergence.parquet")
+    assert set(table["axis"]) == {"run.timestep_s", "dipole.cutoff_d"}
+    total = table[table["observable"] == "tau_plate_total_Pa"].set_index(["axis", "setting"])
+    assert total.loc[("run.timestep_s", "auto/2"), "is_reference"]
+    assert total.loc[("dipole.cutoff_d", "3"), "is_reference"]
+    assert total.loc[("dipole.cutoff_d", "3"), "error"] == 0
+    short = total.loc[("dipole.cutoff_d", "2.5")]
+    assert short["error"] == pytest.approx(short["mean"] - short["reference_mean"])
+    assert short["noise"] > 0 and short["wall_s"] > 0
+    assert (out / "convergence.png").read_bytes()[:4] == b"\x89PNG"
+    assert "error against the most accurate setting" in capsys.readouterr().out

@@ -1,0 +1,191 @@
+"""Mutual induction (issue #6, mrlammps/induction.py): the iterative solver against a direct
+numpy solution of the same linear system for the linear law, self-consistency for nonlinear
+laws, minimum image in a tilted box, and through a live LAMMPS run (the moments LAMMPS holds
+after a refresh are the solver's; the chunked engine refreshes on schedule)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from mrlammps import stress
+from mrlammps.deck import build_deck
+from mrlammps.engine import run_deck
+from mrlammps.induction import DipoleGeometry, LammpsInduction, solve_moments
+from mrlammps.model import derive
+
+MU0 = 4e-7 * math.pi
+D = 300e-9
+R = D / 2
+MS = 200e3
+VP = math.pi * D**3 / 6
+
+
+def beta(mu_p, mu_f=1.0):
+    return (mu_p - mu_f) / (mu_p + 2 * mu_f)
+
+
+def dipole_T(x_d: np.ndarray) -> np.ndarray:
+    """(3N, 3N) matrix of H_i = sum_j (3 (m_j.n) n - m_j) / (4 pi r^3), written out here."""
+    n = len(x_d)
+    t = np.zeros((3 * n, 3 * n))
+    for i in range(n):
+        for j in range(n):
+            if i != j:
+                dr = (x_d[j] - x_d[i]) * D
+                r = np.linalg.norm(dr)
+                u = dr / r
+                t[3 * i:3 * i + 3, 3 * j:3 * j + 3] = (3 * np.outer(u, u) - np.eye(3)) / (4 * math.pi * r**3)
+    return t
+
+
+def direct_linear(x_d, alpha, H0):
+    """Solve (I - alpha T) m = alpha H0 with numpy.linalg.solve."""
+    n = len(x_d)
+    a = np.eye(3 * n) - alpha * dipole_T(x_d)
+    return np.linalg.solve(a, alpha * np.tile(H0, n)).reshape(n, 3)
+
+
+CONFIGS = {
+    "pair-z-2d": [[0, 0, 0], [0, 0, 2.0]],
+    "pair-z-contact": [[0, 0, 0], [0, 0, 1.0]],
+    "chain3-z": [[0, 0, 0], [0, 0, 1.0], [0, 0, 2.0]],
+    "pair-x-contact": [[0, 0, 0], [1.0, 0, 0]],
+    "tilted-triplet": [[0, 0, 0], [0.6, 0.0, 0.8], [1.5, 0.3, 1.2]],
+}
+
+
+@pytest.mark.parametrize("mu_p", [5.0, 1000.0])
+@pytest.mark.parametrize("config", list(CONFIGS))
+def test_linear_law_matches_direct_solution(config, mu_p):
+    x = np.array(CONFIGS[config], dtype=float)
+    alpha = 4 * math.pi * R**3 * beta(mu_p)
+    H0 = np.array([0.0, 0.0, 34e3])
+    expected = direct_linear(x, alpha, H0)
+    geom = DipoleGeometry.build(x, None, D, cutoff_d=4.0)
+    assert np.allclose(geom.matrix(), dipole_T(x), rtol=1e-12, atol=0)
+    got = solve_moments(geom, H0, lambda h: alpha * h, tol=1e-13)
+    scale = alpha * 34e3
+    assert np.max(np.abs(got.moments - expected)) <= 1e-8 * scale, (got.moments, expected)
+    if config == "pair-z-contact":  # closed form: m = alpha H0 / (1 - 2 alpha / (4 pi d^3))
+        assert got.moments[0, 2] == pytest.approx(alpha * 34e3 / (1 - 2 * alpha / (4 * math.pi * D**3)), rel=1e-10)
+        assert got.moments[0, 2] > 1.1 * scale  # head-to-tail neighbours strengthen each other
+    if config == "pair-x-contact":  # side by side: m = alpha H0 / (1 + alpha / (4 pi d^3))
+        assert got.moments[0, 2] == pytest.approx(alpha * 34e3 / (1 + alpha / (4 * math.pi * D**3)), rel=1e-10)
+
+
+@pytest.mark.parametrize("law", ["frohlich-kennelly", "saturated"])
+def test_nonlinear_law_is_self_consistent(law):
+    """m_i = |m|(|H_i|) H_i / |H_i| with H_i recomputed here from the returned moments."""
+    x = np.array(CONFIGS["tilted-triplet"], dtype=float)
+    chi0 = 20.0
+
+    def mag(h):
+        h = np.asarray(h, float)
+        return (chi0 * MS * h / (MS + chi0 * h) if law == "frohlich-kennelly" else np.full_like(h, MS)) * VP
+
+    H0 = np.array([0.0, 0.0, 34e3])
+    got = solve_moments(DipoleGeometry.build(x, None, D, 4.0), H0, mag, tol=1e-13)
+    h = H0[None, :] + (dipole_T(x) @ got.moments.reshape(-1)).reshape(-1, 3)
+    hn = np.linalg.norm(h, axis=1)
+    expected = mag(hn)[:, None] * h / hn[:, None]
+    assert np.max(np.abs(got.moments - expected)) <= 1e-10 * mag(np.array([34e3]))[0]
+    assert np.allclose(got.fields, h, rtol=1e-9)
+    # Not parallel any more: the tilted pair axes turn the moments off z.
+    assert np.max(np.abs(got.moments[:, 0])) > 1e-3 * mag(np.array([34e3]))[0]
+
+
+def test_minimum_image_in_a_tilted_box():
+    """A chain across the sliding boundary of a tilted box equals the same chain in free space."""
+    L, xz = 9.0, 2.5
+    box = (L, L, L, 0.0, xz, 0.0)
+    # Sphere b sits just above the top face; its image below it is b - (xz, 0, L).
+    a = np.array([4.0, 4.0, L - 0.5])
+    b_image = a + np.array([0.3, 0.0, 1.0])  # above the box
+    b = b_image - np.array([xz, 0.0, L])  # inside the box, at the bottom
+    alpha = 4 * math.pi * R**3 * beta(100.0)
+    H0 = np.array([0.0, 0.0, 34e3])
+    periodic = solve_moments(DipoleGeometry.build(np.array([a, b]), box, D, 4.0), H0, lambda h: alpha * h, tol=1e-13)
+    free = direct_linear(np.array([a, b_image]), alpha, H0)
+    assert np.max(np.abs(periodic.moments - free)) <= 1e-8 * alpha * 34e3
+
+
+def chain_scene(make_scene, **field):
+    return make_scene(
+        {
+            "field": {"H_kA_per_m": 34.0, "magnetization": "linear", "particle_permeability": 1000.0,
+                      "mutual_induction": True, **field},
+            "system": {"n_particles": 3, "volume_fraction": 0.002},
+        }
+    )
+
+
+def chain_positions(scene):
+    L = derive(scene).box_edge_red
+    return np.array([[L / 2, L / 2, L / 2 - 1.0], [L / 2 + 0.2, L / 2, L / 2], [L / 2 + 0.2, L / 2, L / 2 + 1.05]])
+
+
+def test_live_refresh_sets_the_solvers_moments(make_scene, live_deck, by_id):
+    scene = chain_scene(make_scene)
+    x0 = chain_positions(scene)
+    lmp, deck = live_deck(scene, x0)
+    induction = LammpsInduction(deck)
+    induction.refresh(lmp)
+    lmp.command("run 0 post no")
+    alpha = 4 * math.pi * R**3 * beta(1000.0)
+    expected = direct_linear(x0, alpha, np.array([0.0, 0.0, 34e3]))
+    to_si = math.sqrt(4 * math.pi * deck.derived.force_unit * D**4 / MU0)
+    mu = by_id(lmp, "mu")
+    assert np.max(np.abs(mu[:, :3] * to_si - expected)) <= 1e-8 * alpha * 34e3
+    assert np.allclose(mu[:, 3], np.linalg.norm(mu[:, :3], axis=1), rtol=1e-14)
+    # pair mr/dipole uses the new moments: forces equal the point-dipole sum with them (c_m on).
+    red = mu[:, :3]
+    f = np.zeros((3, 3))
+    for i in range(3):
+        for j in range(3):
+            if i != j:
+                dr = (x0[i] - x0[j])[None]
+                r = np.linalg.norm(dr)
+                theta = math.degrees(math.acos(abs(dr[0, 2]) / r))
+                from mrlammps.model import multibody_correction
+
+                cm = np.atleast_1d(multibody_correction(r, theta))
+                f[i] += stress.point_dipole_forces(dr, red[i][None], red[j][None], cm)[0]
+    assert np.allclose(by_id(lmp, "f"), f, rtol=1e-9, atol=1e-12)
+
+
+def test_engine_refreshes_on_schedule(make_scene, plugin_path, tmp_path, monkeypatch):
+    """25 steps, samples every 10, refreshes every 4: chunks end at 4 8 10 12 16 20 24 25,
+    samples at 0 10 20 25, refreshes at 0 4 8 ... 24; after each refresh LAMMPS holds the
+    solver's moments for the current positions."""
+    dt = 2e-7
+    scene = chain_scene(make_scene, induction_every_steps=4)
+    scene = scene.model_copy(update={"run": scene.run.model_copy(update={
+        "timestep_s": dt, "time_s": 25 * dt, "sample_every_steps": 10})})
+    deck = build_deck(scene, plugin_path, positions_d=chain_positions(scene))
+    deck.write(tmp_path)
+    import mrlammps.induction as ind
+
+    seen = []
+
+    class Checked(ind.LammpsInduction):
+        def refresh(self, lmp):
+            result = super().refresh(lmp)
+            nlocal = lmp.extract_setting("nlocal")
+            order = np.argsort(np.array(lmp.numpy.extract_atom("id")[:nlocal]))
+            x = np.array(lmp.numpy.extract_atom("x")[:nlocal])[order]
+            mu = np.array(lmp.numpy.extract_atom("mu")[:nlocal])[order]
+            alpha = 4 * math.pi * R**3 * beta(1000.0)
+            expected = direct_linear(x, alpha, np.array([0.0, 0.0, 34e3]))
+            err = np.max(np.abs(mu[:, :3] / self.to_reduced - expected)) / (alpha * 34e3)
+            seen.append((int(lmp.get_thermo("step")), err))
+            return result
+
+    monkeypatch.setattr(ind, "LammpsInduction", Checked)
+    out = run_deck(deck, tmp_path)
+    assert out.status == "completed", out.error
+    assert [int(r["step"]) for r in out.rows] == [0, 10, 20, 25]
+    assert [s for s, _ in seen] == [0, 4, 8, 12, 16, 20, 24]
+    assert max(e for _, e in seen) < 1e-8
