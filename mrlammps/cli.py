@@ -249,6 +249,19 @@ def cmd_converge(args) -> int:
     return 0 if (result["status"] == "completed").all() else 1
 
 
+def cmd_stability(args) -> int:
+    import pandas as pd  # noqa: PLC0415
+
+    from mrlammps.stability import run_stability  # noqa: PLC0415
+
+    table = run_stability(args.output, quick=args.quick, jobs=args.jobs, progress=not args.quiet)
+    with pd.option_context("display.width", 250, "display.max_colwidth", 120, "display.float_format", "{:.4g}".format):
+        print(table.to_string(index=False))
+    print(f"wrote {Path(args.output) / 'stability.csv'}")
+    silent_nan = table[(table["outcome"] == "completed") & ~table["all_samples_finite"]]
+    return 1 if len(silent_nan) else 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
@@ -318,6 +331,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--observable", default="tau_plate_total_Pa", help="observable printed (all are in the table)")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_converge)
+
+    p = sub.add_parser("stability", help="stiff and extreme cases under the automatic time step")
+    p.add_argument("-o", "--output", required=True, help="output directory")
+    p.add_argument("--quick", action="store_true", help="three cases, 150 spheres, 2000 steps")
+    p.add_argument("-j", "--jobs", type=int)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_stability)
 
     p = sub.add_parser("validate", help="check a scene file; list every problem")
     _scene_args(p)
