@@ -262,6 +262,24 @@ def cmd_stability(args) -> int:
     return 1 if len(silent_nan) else 0
 
 
+def cmd_study(args) -> int:
+    from mrlammps.report import is_matrix_file, run_study  # noqa: PLC0415
+
+    target, out = Path(args.matrix), Path(args.output)
+    if target.is_dir():
+        matrices = sorted(p for p in target.glob("*.toml") if is_matrix_file(p))
+        if not matrices:
+            print(f"error: no matrix files in {target}", file=sys.stderr)
+            return 2
+        for path in matrices:
+            report = run_study(path, out / path.stem, quick=args.quick, jobs=args.jobs, progress=not args.quiet)
+            print(f"wrote {report}")
+        return 0
+    report = run_study(target, out, quick=args.quick, jobs=args.jobs, progress=not args.quiet)
+    print(f"wrote {report}")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
@@ -338,6 +356,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-j", "--jobs", type=int)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_stability)
+
+    p = sub.add_parser("study", help="run, analyse and report a matrix (or every matrix in a folder)")
+    p.add_argument("matrix", help="a matrix file, or a folder of them (e.g. examples/paper)")
+    p.add_argument("-o", "--output", required=True, help="report directory")
+    p.add_argument("--quick", action="store_true", help="small, short runs: the whole pipeline in minutes")
+    p.add_argument("-j", "--jobs", type=int)
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_study)
 
     p = sub.add_parser("validate", help="check a scene file; list every problem")
     _scene_args(p)
