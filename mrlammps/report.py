@@ -101,6 +101,13 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
                       "Largest `tau_plate_total_Pa` per group; range: 16-84 % of a parametric bootstrap "
                       "over the runs' error bars.", "", optima.to_markdown(index=False) if _has_tabulate()
                       else "```\n" + optima.to_string(index=False) + "\n```"]
+    choices = model_choice_summary(table, axes)
+    if choices is not None and len(choices):
+        lines += ["", "## What each combination of the other axes gives", "",
+                  "Friction's direct share of the stress at the lowest mu (tangential / total) and the "
+                  "stress at the highest mu relative to the lowest (> 1: friction enhances the stress); "
+                  "seeds averaged, errors propagated from the blocked standard errors.", "",
+                  "```", choices.to_string(index=False), "```"]
     lines += ["", "## Figures", ""]
     if axes and len(done):
         x = MU_AXIS if MU_AXIS in axes else axes[0]
@@ -127,6 +134,41 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
     path = out_dir / "report.md"
     path.write_text("\n".join(lines) + "\n")
     return path
+
+
+def model_choice_summary(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame | None:
+    """Per group of the non-mu, non-seed axes: tangential share at the lowest mu and the
+    ratio of the stress at the highest mu to the lowest, for tau_plate and tau_paper."""
+    import numpy as np  # noqa: PLC0415
+
+    if MU_AXIS not in axes or table[MU_AXIS].nunique() < 2:
+        return None
+    done = table[table["status"] == "completed"]
+    group_axes = [a for a in axes if a not in (MU_AXIS, "system.seed")]
+    if not group_axes or done.empty:
+        return None
+
+    def mean_sem(g: pd.DataFrame, col: str) -> tuple[float, float]:
+        if col not in g:
+            return float("nan"), float("nan")
+        return float(g[col].mean()), float(np.sqrt((g[f"{col}_sem"] ** 2).sum()) / len(g))
+
+    rows = []
+    for key, g in done.groupby(group_axes):
+        lo, hi = g[g[MU_AXIS] == g[MU_AXIS].min()], g[g[MU_AXIS] == g[MU_AXIS].max()]
+        row = dict(zip(group_axes, key if isinstance(key, tuple) else (key,)))
+        for kind in ("plate", "paper"):
+            t_lo, e_lo = mean_sem(lo, f"tau_{kind}_total_Pa")
+            f_lo, ef_lo = mean_sem(lo, f"tau_{kind}_tangential_Pa")
+            t_hi, e_hi = mean_sem(hi, f"tau_{kind}_total_Pa")
+            share = f_lo / t_lo if t_lo else float("nan")
+            ratio = t_hi / t_lo if t_lo else float("nan")
+            row[f"{kind}: friction share at mu={lo[MU_AXIS].iloc[0]:g}"] = (
+                f"{share:.3f} ± {abs(share) * np.hypot(ef_lo / f_lo if f_lo else 0, e_lo / t_lo):.2g}")
+            row[f"{kind}: tau(mu={hi[MU_AXIS].iloc[0]:g})/tau(mu={lo[MU_AXIS].iloc[0]:g})"] = (
+                f"{ratio:.3f} ± {abs(ratio) * np.hypot(e_hi / t_hi if t_hi else 0, e_lo / t_lo):.2g}")
+        rows.append(row)
+    return pd.DataFrame(rows)
 
 
 def _has_tabulate() -> bool:

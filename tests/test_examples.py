@@ -11,7 +11,7 @@ EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "paper"
 EXPECTED_RUNS = {
     "base_evolution": 3, "youngs_modulus": 4, "cap_sensitivity": 4, "medium_friction": 4,
     "large_friction": 24, "ms366_fields": 24, "shear_rate": 16, "volume_fraction": 16,
-    "fe3o4_field_sweep": 5, "quick_large_friction": 8,
+    "fe3o4_field_sweep": 5, "quick_large_friction": 8, "model_choices": 24,
 }
 
 
