@@ -454,6 +454,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     summary = json.loads((run_dir / "summary.json").read_text())
     dt_s = summary["timestep"]["dt_s"]
     energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
+    stress_Pa = summary["units"]["stress_Pa"]
     zeeman_J = _zeeman_J(run_dir, summary)
     u = open_dump(run_dir)
     n_frames = u.trajectory.n_frames
@@ -473,6 +474,14 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
             st = int(ts.data["step"])
             row = {"frame": ts.frame, "step": st, "time_s": st * dt_s}
             row.update(frame_summary(fc))
+            if "c_atom_stress[5]" in ts.data:
+                # Shear stress carried by each cluster class: per-atom stress/atom is symmetric,
+                # so this is the tau_xz number (sum over classes = the run's tau_xz_total_Pa).
+                atom_class = fc["clusters"]["class"][fc["labels"]]
+                s_xz = np.asarray(ts.data["c_atom_stress[5]"], dtype=float)
+                volume = box_volume(dims)
+                for name in CLASSES:
+                    row[f"tau_xz_{name}_Pa"] = float(s_xz[atom_class == name].sum()) / volume * stress_Pa
             if all(k in ts.data for k in ("mux", "muy", "muz")):
                 e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cutoff, 0.0, pairs, dr)
                 row["magnetic_pair_energy_per_particle_J"] = e * energy_J

@@ -224,3 +224,16 @@ def test_percolating_chain_is_flagged():
     assert list(fc["clusters"]["size"]) == [8]
     assert fc["clusters"]["percolating"][0]
     assert an.frame_summary(fc)["frac_percolating"] == 1.0
+
+
+def test_stress_carried_by_each_cluster_class_adds_up_to_the_run(small_run):
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    df = an.analyze_run(small_run, plot=False)
+    merged = df.merge(read_timeseries(small_run), on="step")
+    assert len(merged) >= 3
+    by_class = merged[[f"tau_xz_{c}_Pa" for c in an.CLASSES]].sum(axis=1)
+    scale = merged["tau_xz_total_Pa"].abs().max()
+    np.testing.assert_allclose(by_class, merged["tau_xz_total_Pa"], atol=1e-6 * scale)
+    later = merged.iloc[-1]
+    assert abs(later["tau_xz_single_Pa"]) < abs(later["tau_xz_total_Pa"])  # isolated spheres carry little
