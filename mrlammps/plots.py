@@ -30,8 +30,12 @@ def plot_sweep(
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6, 4.2))
     groups = done.groupby(group) if group else [(None, done)]
+    has_sem = f"{y}_sem" in done.columns  # structure_* columns come without error bars
     for value, g in groups:
-        agg = g.groupby(x).agg(mean=(y, "mean"), sem=(f"{y}_sem", lambda s: float(np.sqrt((s**2).sum())) / len(s)))
+        if has_sem:
+            agg = g.groupby(x).agg(mean=(y, "mean"), sem=(f"{y}_sem", lambda s: float(np.sqrt((s**2).sum())) / len(s)))
+        else:
+            agg = g.groupby(x).agg(mean=(y, "mean"), sem=(y, "sem"))  # spread over replicates, if any
         label = f"{group} = {value}" if group else None
         ax.errorbar(agg.index, agg["mean"], yerr=agg["sem"], marker="o", capsize=3, label=label)
     ax.set_xlabel(x)

@@ -176,3 +176,5 @@ def test_analyze_a_sweep_adds_structure_to_the_table(tmp_path, capsys):
     runs = sorted((out / "runs").iterdir())
     assert main(["compare", str(runs[0]), str(runs[1]), "-o", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c_gr.png").exists() and "structure (steady state)" in capsys.readouterr().out
+    assert main(["plot", str(out), "--x", "friction.mu", "--y", "structure_contact_number",
+                 "-o", str(tmp_path / "s.png")]) == 0
