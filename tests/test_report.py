@@ -37,3 +37,18 @@ def test_quick_mode_shrinks_runs_but_keeps_axes(tmp_path):
     assert q.zips[0]["run.time_s"] == [QUICK["run.time_s"], QUICK["run.time_s"] * 0.6]
     assert q.axes == {"friction.mu": [0.3, 2.5]}
     assert is_matrix_file(m) and not is_matrix_file(tmp_path / "missing.toml")
+
+
+def test_model_choice_study_runs_end_to_end_in_quick_mode(tmp_path):
+    """examples/paper/model_choices.toml (rotation x spring x mu x 3 seeds) in --quick mode."""
+    from pathlib import Path
+
+    matrix = Path(__file__).resolve().parents[1] / "examples" / "paper" / "model_choices.toml"
+    out = tmp_path / "mc"
+    assert main(["study", str(matrix), "-o", str(out), "--quick", "--quiet", "-j", "2"]) == 0
+    report = (out / "report.md").read_text()
+    assert "24 of 24 runs completed" in report
+    section = report.split("## What each combination of the other axes gives")[1].split("## Figures")[0]
+    for rotation in ("overdamped", "none"):
+        for spring in ("accumulated", "per-step"):
+            assert any(rotation in line and spring in line for line in section.splitlines()), (rotation, spring)
