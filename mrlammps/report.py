@@ -155,6 +155,8 @@ def model_choice_summary(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame |
 
     rows = []
     for key, g in done.groupby(group_axes):
+        if g[MU_AXIS].nunique() < 2:
+            continue  # needs a low and a high mu that both completed
         lo, hi = g[g[MU_AXIS] == g[MU_AXIS].min()], g[g[MU_AXIS] == g[MU_AXIS].max()]
         row = dict(zip(group_axes, key if isinstance(key, tuple) else (key,)))
         for kind in ("plate", "paper"):
