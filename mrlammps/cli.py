@@ -57,7 +57,8 @@ def cmd_run(args) -> int:
         print(f"error: {out} already holds a run; use --overwrite or another -o", file=sys.stderr)
         return 2
     result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True)
-    print(report(result))
+    if result.rank == 0:  # under mpirun every rank returns the same result
+        print(report(result))
     return 0 if result.ok else 1
 
 

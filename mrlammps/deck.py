@@ -300,7 +300,11 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         "rotation": scene.kinetics.rotation,
         "pressure_computes": pressure_computes,
         "magnetic_virial_compute": scene.has_dipoles and scene.dipole.style == "point",
-        "contact_local": True,
+        # Contact diagnostics: the plugin's compute mr/contacts (global sums over all MPI
+        # ranks, read by the Sampler); without the plugin, compute pair/local (this rank's
+        # contacts only: one rank).
+        "contacts_compute": contact_style if use_plugin else None,
+        "contact_local": not use_plugin,
         "magnetic_energy_compute": DIPOLE_STYLES[scene.dipole.style] if scene.has_dipoles else None,
         "thermo_every": sample_every,
         "dump_every": dump_every,

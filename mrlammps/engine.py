@@ -20,7 +20,7 @@ from typing import Any, Callable
 import numpy as np
 
 from mrlammps import stress
-from mrlammps.deck import Deck
+from mrlammps.deck import Deck, DeckError
 from mrlammps.lammps_loader import lammps_module, new_instance
 from mrlammps.model import MU0
 
@@ -70,9 +70,56 @@ def timeseries_columns(contributions: list[str]) -> list[str]:
     return cols
 
 
+def mpi_world() -> tuple[int, int]:
+    """(rank, size) of this process in MPI_COMM_WORLD, from a throwaway LAMMPS instance (so
+    any launcher works); (0, 1) when run without mpirun. Cached per process."""
+    global _WORLD
+    if _WORLD is None:
+        lmp = new_instance()
+        try:
+            _WORLD = (int(lmp.extract_setting("world_rank")), int(lmp.extract_setting("world_size")))
+        finally:
+            lmp.close()
+    return _WORLD
+
+
+_WORLD: tuple[int, int] | None = None
+
+
+class ParallelUnsupported(DeckError):
+    """The scene asks for something that runs on one MPI rank only."""
+
+
+def parallel_limitations(deck: Deck) -> list[str]:
+    """What in ``deck`` cannot run on several MPI ranks (empty: all of it can)."""
+    scene, out = deck.scene, []
+    if any(p["name"] == "mr/contact" for p in deck.context["pairs"]):
+        out.append("pair mr/contact (kinetics.normal_force_cap or friction.spring = 'per-step') keeps its "
+                   "contact history per process")
+    if scene.field.mutual_induction:
+        out.append("field.mutual_induction = true is solved in Python on one process")
+    if not deck.context.get("contacts_compute"):
+        out.append("without the package plugin the contact diagnostics come from compute pair/local, "
+                   "which sees one rank's contacts only")
+    return out
+
+
+def check_parallel(deck: Deck, nranks: int) -> None:
+    """Refuse, before LAMMPS runs anything, what cannot run on ``nranks`` > 1 ranks."""
+    if nranks <= 1:
+        return
+    problems = parallel_limitations(deck)
+    if problems:
+        raise ParallelUnsupported(
+            f"this scene cannot run on {nranks} MPI ranks: " + "; ".join(problems)
+            + ". Run it on one rank (without mpirun), or change these options"
+        )
+
+
 def read_contacts(lmp) -> np.ndarray:
     """Rows of the deck's `compute contacts` (dist dx dy dz p1 p2 p3: overlapping pairs,
-    dx = x_i - x_j, p = tangential force on i), reduced units."""
+    dx = x_i - x_j, p = tangential force on i), reduced units: compute mr/contacts (plugin)
+    or pair/local. Local data: this rank's contacts only (complete on one rank)."""
     mod = lammps_module()
     nrows = lmp.extract_compute("contacts", mod.LMP_STYLE_LOCAL, mod.LMP_SIZE_ROWS)
     if not nrows:
@@ -98,6 +145,21 @@ class Sampler:
         v = lmp.numpy.extract_compute(cid, self.GLOBAL, self.VECTOR)
         return np.array(v[:n], dtype=float)
 
+    def gather(self, lmp, name: str) -> np.ndarray:
+        """Per-atom ``name`` (3 columns) of all atoms on every rank, ordered by atom id
+        (collective: every rank must call it)."""
+        raw = lmp.gather_atoms(name, 1, 3)
+        return np.ctypeslib.as_array(raw).reshape(self.n, 3).copy()
+
+    def contacts(self, lmp, volume: float) -> tuple[np.ndarray, int, float]:
+        """(tangential contact virial W_t, number of contacts, largest overlap in d)."""
+        if self.deck.context.get("contacts_compute"):
+            v = self._vector(lmp, "contacts", 11)  # compute mr/contacts: summed over all ranks
+            return v[:9].reshape(3, 3) / volume, int(round(v[9])), float(v[10])
+        rows = read_contacts(lmp)  # compute pair/local: one rank (checked before the run)
+        w_t = stress.pair_sum_tensor(rows[:, 1:4], rows[:, 4:7], volume)
+        return w_t, len(rows), float(np.max(1.0 - rows[:, 0])) if len(rows) else 0.0
+
     def sample(self, lmp) -> dict[str, float]:
         scene, dv = self.deck.scene, self.dv
         boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
@@ -106,13 +168,13 @@ class Sampler:
         step = int(lmp.get_thermo("step"))
         tensors: dict[str, np.ndarray] = {}
         contributions = self.deck.contributions
-        contacts = read_contacts(lmp)
+        w_t, n_contacts, max_overlap = self.contacts(lmp, volume)
         if "magnetic" in contributions:
             if scene.dipole.style == "point":
                 tensors["magnetic"] = self._vector(lmp, "mag_virial", 9).reshape(3, 3) / volume
             else:
-                x = lmp.numpy.extract_atom("x")[: self.n]
-                mu = lmp.numpy.extract_atom("mu")[: self.n, :3]
+                x = self.gather(lmp, "x")  # all atoms, on every rank
+                mu = self.gather(lmp, "mu")
                 # Forces of the last step saw the tilt before fix deform's end-of-step update.
                 # (At step 0 the forces come from setup, with the current tilt.)
                 xz_forces = xz - self.gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
@@ -123,8 +185,8 @@ class Sampler:
         if "vdw" in contributions:
             tensors["vdw"] = stress.tensor_from_lammps6(self._vector(lmp, "pres_vdw", 6))
         contact6 = self._vector(lmp, "pres_contact", 6)
-        dr, ft = contacts[:, 1:4], contacts[:, 4:7]
-        w_n, w_t = stress.contact_split(contact6, dr, ft, volume)
+        # contact_split takes per-contact rows; the rows e_a, W_t[a, :] * V sum to W_t exactly
+        w_n, w_t = stress.contact_split(contact6, np.eye(3), w_t * volume, volume)
         tensors["normal"] = w_n
         if "tangential" in contributions:
             tensors["tangential"] = w_t
@@ -150,15 +212,20 @@ class Sampler:
             pair_energy = lmp.numpy.extract_compute("mag_energy", self.GLOBAL, self.SCALAR)
             zeeman = -MU0 * dv.moment * scene.field.H_kA_per_m * 1e3
             row["magnetic_energy_per_particle_J"] = zeeman + float(pair_energy) * dv.energy_unit / self.n
-        row["contact_number"] = 2.0 * len(contacts) / self.n
-        row["max_overlap_d"] = float(np.max(1.0 - contacts[:, 0])) if len(contacts) else 0.0
+        row["contact_number"] = 2.0 * n_contacts / self.n
+        row["max_overlap_d"] = max_overlap
         return row
 
 
-def _check_health(lmp, row: dict[str, float], deck: Deck, n: int) -> None:
+def _check_health(lmp, row: dict[str, float], deck: Deck, n: int, sampler: Sampler | None = None) -> None:
+    """Raises SimulationFailed on trouble. Collective on several ranks (gathered atoms,
+    reduced sample values), so every rank reaches the same verdict."""
     step = int(row["step"])
-    x = lmp.numpy.extract_atom("x")[:n]
-    f = lmp.numpy.extract_atom("f")[:n]
+    if sampler is not None and lmp.extract_setting("world_size") > 1:
+        x, f = sampler.gather(lmp, "x"), sampler.gather(lmp, "f")
+    else:
+        x = lmp.numpy.extract_atom("x")[:n]
+        f = lmp.numpy.extract_atom("f")[:n]
     dt_note = (
         f"the time step ({deck.timestep.dt_s:.3g} s; stability bound {deck.timestep.bound_s:.3g} s, "
         f"set by {deck.timestep.limited_by})"
@@ -223,7 +290,12 @@ def run_deck(
 ) -> RunOutcome:
     """Run ``deck`` (already written into ``run_dir``) in chunks of ``deck.sample_every``
     steps. Each sample is appended to timeseries.csv at once. Ctrl-C stops after the
-    current chunk and returns status "interrupted"."""
+    current chunk and returns status "interrupted".
+
+    Under ``mpirun -np K`` every rank calls this with the same deck and runs the same
+    commands; the samples are global (reduced over the ranks), so every rank gets the same
+    rows, and only rank 0 writes timeseries.csv (LAMMPS writes its log and dumps from rank 0).
+    A scene that cannot run on K ranks raises ParallelUnsupported before any command runs."""
     run_dir = Path(run_dir)
     columns = timeseries_columns(deck.contributions)
     n = deck.scene.system.n_particles
@@ -231,9 +303,15 @@ def run_deck(
     start = time.perf_counter()
     lmp = new_instance(log=run_dir / LOG_FILE, screen=screen)
     version = lmp.version()
+    rank, nranks = int(lmp.extract_setting("world_rank")), int(lmp.extract_setting("world_size"))
+    try:
+        check_parallel(deck, nranks)
+    except ParallelUnsupported:
+        lmp.close()
+        raise
     status, error, steps_done = "completed", None, 0
     try:
-        with _working_directory(run_dir), open(TIMESERIES_FILE, "w", newline="") as fh:
+        with _working_directory(run_dir), open(TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
             writer.writeheader()
             try:
@@ -272,7 +350,7 @@ def run_deck(
                     writer.writerow(row)
                     fh.flush()
                     rows.append(row)
-                    _check_health(lmp, row, deck, n)
+                    _check_health(lmp, row, deck, n, sampler)
                     if on_sample:
                         on_sample(row, steps_done)
                     if status == "interrupted":

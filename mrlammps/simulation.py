@@ -19,7 +19,7 @@ import pandas as pd
 
 from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck import DUMP_FILE, Deck, DeckError, build_deck
-from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, describe_environment, run_deck
+from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.results import format_table, headline, steady_state
 from mrlammps.scene import Scene
 from mrlammps.tomlio import dumps_toml
@@ -34,6 +34,7 @@ class RunResult:
     status: str
     summary: dict[str, Any]
     timeseries: pd.DataFrame
+    rank: int = 0  # this process's MPI rank (0 without mpirun); only rank 0 wrote files
 
     @property
     def ok(self) -> bool:
@@ -58,12 +59,15 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
-def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None) -> Deck:
+def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None, *,
+            write: bool = True) -> Deck:
+    """Build the deck and (``write``: rank 0 under mpirun) write it and the resolved scene."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     deck = build_deck(scene, plugin_path, positions_d)
-    deck.write(run_dir)
-    _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
+    if write:
+        deck.write(run_dir)
+        _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
     return deck
 
 
@@ -105,8 +109,12 @@ def run_scene(
 ) -> RunResult:
     """Run one scene into ``run_dir`` and write timeseries.csv/.parquet and summary.json.
     ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path.
-    ``positions_d``: optional initial positions (units of d) instead of random insertion."""
+    ``positions_d``: optional initial positions (units of d) instead of random insertion.
+
+    Under ``mpirun -np K`` every rank runs this; one simulation is spread over the K ranks,
+    only rank 0 writes files and shows progress, and every rank returns the same result."""
     run_dir = Path(run_dir)
+    rank, nranks = mpi_world()
     if plugin_path is True:
         plugin_path, plugin_note = resolve_plugin()
     elif plugin_path is False:
@@ -114,17 +122,18 @@ def run_scene(
     else:
         plugin_note = "package plugin loaded"
     try:
-        deck = prepare(scene, run_dir, plugin_path, positions_d)
+        deck = prepare(scene, run_dir, plugin_path, positions_d, write=rank == 0)
+        check_parallel(deck, nranks)  # before LAMMPS runs anything
     except DeckError as exc:
         raise DeckError(f"{exc}. ({plugin_note})") from None
-    bar = _Progress(deck, progress)
+    bar = _Progress(deck, progress and rank == 0)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     try:
         outcome = run_deck(deck, run_dir, on_sample=bar)
     finally:
         bar.close()
     frame = pd.DataFrame(outcome.rows)
-    if not frame.empty:
+    if not frame.empty and rank == 0:
         frame.to_parquet(run_dir / "timeseries.parquet", index=False)
     stats = steady_state(frame, scene.average_from) if not frame.empty else {}
     steps_per_s = outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan")
@@ -164,6 +173,7 @@ def run_scene(
             "wall_s": outcome.wall_s,
             "steps": outcome.steps_done,
             "steps_per_s": steps_per_s,
+            "mpi_ranks": nranks,
             "environment": describe_environment(),
         },
         "files": {
@@ -173,8 +183,9 @@ def run_scene(
             "dump": DUMP_FILE if deck.dump_every else None,
         },
     }
-    _atomic_write(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
-    return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame)
+    if rank == 0:
+        _atomic_write(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
+    return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:

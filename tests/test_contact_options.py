@@ -275,7 +275,9 @@ def test_the_deck_uses_granular_unless_an_option_asks_for_mr_contact(plugin_path
     deck = build_deck(scene, plugin_path)
     text = deck.text
     if option is None:
-        assert "granular hertz" in text and "pair/hybrid granular" in text and "mr/contact" not in text
+        # (compute mr/contacts, the contact diagnostics, is in every plugin deck)
+        assert "granular hertz" in text and "pair/hybrid granular" in text
+        assert "mr/contact" not in text.replace("mr/contacts", "")
         return
     assert "granular" not in text
     assert "pair_coeff      * * mr/contact " in text and "pair/hybrid mr/contact" in text

@@ -6,6 +6,8 @@
      pair_style mr/dipole CUTOFF
      pair_coeff * * CM [CUTOFF]                      CM = 0 | 1
      compute ID all mr/dipole/virial                 global vector of 9
+   and, registered from their own files: pair_style mr/contact (pair_mr_contact.cpp),
+   compute ID all mr/contacts PAIRSTYLE (compute_mr_contacts.cpp).
 
    Built by mrlammps/plugin.py against the headers shipped in the PyPI wheel,
    which lacks lammpsplugin.h and version.h: the plugin ABI is declared here
@@ -50,6 +52,9 @@ typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
 void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
 // defined in pair_mr_contact.cpp; weak so that this file also builds on its own
 void mrlammps_register_contact(void *lmp, void *handle, void *regfunc, const char *version)
+    __attribute__((weak));
+// defined in compute_mr_contacts.cpp; weak as above
+void mrlammps_register_contacts_compute(void *lmp, void *handle, void *regfunc, const char *version)
     __attribute__((weak));
 }
 
@@ -504,4 +509,7 @@ extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
 
   // pair mr/contact lives in pair_mr_contact.cpp (same shared object)
   if (mrlammps_register_contact) mrlammps_register_contact(lmp, handle, regfunc, version_buf);
+  // compute mr/contacts lives in compute_mr_contacts.cpp (same shared object)
+  if (mrlammps_register_contacts_compute)
+    mrlammps_register_contacts_compute(lmp, handle, regfunc, version_buf);
 }

@@ -1,0 +1,252 @@
+/* mrlammps compute mr/contacts: the contact diagnostics of a run, summed over all MPI
+   ranks.
+
+     compute ID group mr/contacts PAIRSTYLE
+       PAIRSTYLE  the contact pair style (granular or mr/contact), alone or a sub-style
+                  of pair_style hybrid/overlay; its single() must put the tangential
+                  force on atom i in svector[0..2] (both do: single_extra >= 3)
+
+   Global vector of 11 (extensive sums, not divided by the volume):
+     [0..8]  sum over contacts of del_a Ft_b, row-major (a, b = x, y, z), del = x_i - x_j,
+             Ft the tangential force on i: the tangential contact virial, full 3x3
+     [9]     number of contacts (pairs with r < radius_i + radius_j)
+     [10]    largest overlap radius_i + radius_j - r (0 without contacts)
+   Local array (this rank's contacts only), the columns of
+   `compute pair/local dist dx dy dz p1 p2 p3 cutoff radius`: r, del, Ft on i.
+
+   Pairs are visited as compute pair/local visits them (src/compute_pair_local.cpp): an
+   occasional half neighbour list built on demand with the pair's size flag, so each
+   pair is counted once over all ranks with newton on; with newton off the pairs with a
+   ghost atom are kept on one rank by the same tag parity rule. The global values are
+   reduced with MPI_Allreduce (SUM, MAX), so they do not depend on the rank count beyond
+   the summation order.
+
+   Registered by mrlammps_register_contacts_compute(), called from lammpsplugin_init()
+   in mrlammps_plugin.cpp. */
+
+#include "atom.h"
+#include "compute.h"
+#include "error.h"
+#include "force.h"
+#include "lammps.h"
+#include "memory.h"
+#include "neigh_list.h"
+#include "neighbor.h"
+#include "pair.h"
+#include "update.h"
+#include "utils.h"
+
+#include <cmath>
+#include <cstring>
+#include <mpi.h>
+#include <string>
+
+using namespace LAMMPS_NS;
+
+namespace {
+
+class ComputeMrContacts : public Compute {
+ public:
+  ComputeMrContacts(LAMMPS *lmp, int narg, char **arg) : Compute(lmp, narg, arg)
+  {
+    if (narg != 4)
+      error->all(FLERR, "Illegal compute mr/contacts command: expected 'compute ID group "
+                        "mr/contacts PAIRSTYLE'");
+    if (!atom->radius_flag) error->all(FLERR, "Compute mr/contacts requires atom attribute radius");
+    pstyle = arg[3];
+    vector_flag = 1;
+    size_vector = 11;
+    extvector = 0;    // raw sums (see mr/dipole/virial): thermo must not divide by N
+    local_flag = 1;
+    size_local_cols = 7;
+    size_local_rows = 0;
+    timeflag = 0;
+    vector = new double[11];
+    for (int k = 0; k < 11; k++) vector[k] = 0.0;
+    nmax = 0;
+    rows = nullptr;
+  }
+
+  ~ComputeMrContacts() override
+  {
+    delete[] vector;
+    memory->destroy(rows);
+    memory->destroy(overlaps);
+  }
+
+  void init() override
+  {
+    pair = force->pair_match(pstyle, 1, 0);
+    if (!pair)
+      error->all(FLERR, "Compute mr/contacts: pair style {} not found (alone or in hybrid/overlay)",
+                 pstyle);
+    if (!pair->single_enable || pair->single_extra < 3)
+      error->all(FLERR, "Compute mr/contacts: pair style {} has no single() with the tangential "
+                        "force in svector[0..2]", pstyle);
+    // the pair's size flag, so that the list can be a copy of the pair's list (as compute
+    // pair/local does for granular styles: their single() looks j up in that list)
+    neighbor->add_request(this, NeighConst::REQ_SIZE | NeighConst::REQ_OCCASIONAL);
+  }
+
+  void init_list(int, NeighList *ptr) override { list = ptr; }
+
+  void compute_vector() override
+  {
+    invoked_vector = update->ntimestep;
+    ensure_pairs();
+    double sums[10], mx = 0.0;
+    for (int k = 0; k < 10; k++) sums[k] = 0.0;
+    for (int m = 0; m < ncount; m++) {
+      const double *row = rows[m];
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) sums[3 * a + b] += row[1 + a] * row[4 + b];
+      sums[9] += 1.0;
+      if (overlaps[m] > mx) mx = overlaps[m];
+    }
+    MPI_Allreduce(sums, vector, 10, MPI_DOUBLE, MPI_SUM, world);
+    MPI_Allreduce(&mx, &vector[10], 1, MPI_DOUBLE, MPI_MAX, world);
+  }
+
+  void compute_local() override
+  {
+    invoked_local = update->ntimestep;
+    ensure_pairs();
+    size_local_rows = ncount;
+    array_local = rows;
+  }
+
+  double memory_usage() override { return (double) nmax * 8 * sizeof(double); }
+
+ private:
+  std::string pstyle;
+  Pair *pair = nullptr;
+  NeighList *list = nullptr;
+  int nmax, ncount = 0;
+  double **rows;
+  double *overlaps = nullptr;
+
+  // the contacts at the current positions (recomputed at every read)
+  void ensure_pairs()
+  {
+    if (!list)
+      error->all(FLERR, "Compute mr/contacts is read before the first run (use 'run 0' first)");
+    neighbor->build_one(list);
+    const int n = pairs(0);
+    if (n > nmax) {
+      nmax = n + n / 2 + 16;
+      memory->destroy(rows);
+      memory->destroy(overlaps);
+      memory->create(rows, nmax, 7, "mr/contacts:rows");
+      memory->create(overlaps, nmax, "mr/contacts:overlaps");
+    }
+    ncount = pairs(1);
+    array_local = rows;
+  }
+
+  int pairs(int fill)
+  {
+    double **x = atom->x;
+    const double *radius = atom->radius;
+    const tagint *tag = atom->tag;
+    const int *type = atom->type;
+    const int *mask = atom->mask;
+    const int nlocal = atom->nlocal;
+    const int newton_pair = force->newton_pair;
+    const double *special_lj = force->special_lj;
+    const double *special_coul = force->special_coul;
+
+    int m = 0;
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      if (!(mask[i] & groupbit)) continue;
+      const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
+      const tagint itag = tag[i];
+      const int *jlist = list->firstneigh[i];
+      const int jnum = list->numneigh[i];
+      for (int jj = 0; jj < jnum; jj++) {
+        int j = jlist[jj];
+        const double factor_lj = special_lj[sbmask(j)];
+        const double factor_coul = special_coul[sbmask(j)];
+        j &= NEIGHMASK;
+        if (!(mask[j] & groupbit)) continue;
+        // newton off: a pair with a ghost j is on two ranks; keep it on one (as pair/local)
+        if (newton_pair == 0 && j >= nlocal) {
+          const tagint jtag = tag[j];
+          if (itag > jtag) {
+            if ((itag + jtag) % 2 == 0) continue;
+          } else if (itag < jtag) {
+            if ((itag + jtag) % 2 == 1) continue;
+          } else {
+            if (x[j][2] < ztmp) continue;
+            if (x[j][2] == ztmp) {
+              if (x[j][1] < ytmp) continue;
+              if (x[j][1] == ytmp && x[j][0] < xtmp) continue;
+            }
+          }
+        }
+        const double delx = xtmp - x[j][0], dely = ytmp - x[j][1], delz = ztmp - x[j][2];
+        const double rsq = delx * delx + dely * dely + delz * delz;
+        const double radsum = radius[i] + radius[j];
+        if (rsq >= radsum * radsum) continue;
+        if (fill) {
+          double fforce;
+          pair->single(i, j, type[i], type[j], rsq, factor_coul, factor_lj, fforce);
+          const double r = sqrt(rsq);
+          double *row = rows[m];
+          row[0] = r;
+          row[1] = delx;
+          row[2] = dely;
+          row[3] = delz;
+          row[4] = pair->svector[0];
+          row[5] = pair->svector[1];
+          row[6] = pair->svector[2];
+          overlaps[m] = radsum - r;
+        }
+        m++;
+      }
+    }
+    return m;
+  }
+};
+
+Compute *contacts_creator(LAMMPS *lmp, int narg, char **arg)
+{
+  return new ComputeMrContacts(lmp, narg, arg);
+}
+
+// same layout as the declaration in mrlammps_plugin.cpp (src/lammpsplugin.h)
+typedef void *(contacts_factory1)(void *);
+typedef void *(contacts_factory2)(void *, int, char **);
+struct contacts_plugin_t {
+  const char *version;
+  const char *style;
+  const char *name;
+  const char *info;
+  const char *author;
+  union {
+    contacts_factory1 *v1;
+    contacts_factory2 *v2;
+  } creator;
+  void *handle;
+};
+typedef void (*contacts_regfunc)(contacts_plugin_t *, void *);
+
+}    // namespace
+
+/* Called from lammpsplugin_init() in mrlammps_plugin.cpp with its arguments and
+   the version string it registered its own styles with. */
+extern "C" void mrlammps_register_contacts_compute(void *lmp, void *handle, void *regfunc,
+                                                   const char *version)
+{
+  contacts_plugin_t plugin;
+  memset(&plugin, 0, sizeof(plugin));
+  plugin.version = version;
+  plugin.author = "mrlammps";
+  plugin.handle = handle;
+  plugin.style = "compute";
+  plugin.name = "mr/contacts";
+  plugin.info = "mrlammps compute mr/contacts (tangential contact virial, contact count, largest "
+                "overlap over all ranks)";
+  plugin.creator.v2 = (contacts_factory2 *) &contacts_creator;
+  (*(contacts_regfunc) regfunc)(&plugin, lmp);
+}
