@@ -33,7 +33,7 @@ def build(run_dir: Path, n: int, frames: int, phi: float = 0.1, seed: int = 0) -
             yield {"step": 100 * k, "box": (edge, edge, edge, 0.0, xz, 0.0), "positions": pos, "moments": moments}
 
     an.write_lammps_dump(run_dir / "dump.lammpstrj", gen())
-    summary = {"timestep": {"dt_s": 1e-7}, "units": {"length_m": 3e-7, "force_N": 3e-10},
+    summary = {"timestep": {"dt_s": 1e-7}, "units": {"length_m": 3e-7, "force_N": 3e-10, "stress_Pa": 3e-10 / 9e-14},
                "derived": {"moment": 2.8e-15}}
     (run_dir / "summary.json").write_text(json.dumps(summary))
 
