@@ -178,9 +178,9 @@ class Sampler:
                 # Forces of the last step saw the tilt before fix deform's end-of-step update.
                 # (At step 0 the forces come from setup, with the current tilt.)
                 xz_forces = xz - self.gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
-                dims = stress.box_dimensions(lx, ly, lz, xy, xz_forces, yz)
                 tensors["magnetic"] = stress.native_dipole_tensor(
-                    scene.dipole.style, x - np.asarray(boxlo), mu, dims, scene.dipole.cutoff_d, volume
+                    scene.dipole.style, x - np.asarray(boxlo), mu, (lx, ly, lz, xy, xz_forces, yz),
+                    scene.dipole.cutoff_d, volume,
                 )
         if "vdw" in contributions:
             tensors["vdw"] = stress.tensor_from_lammps6(self._vector(lmp, "pres_vdw", 6))

@@ -61,15 +61,7 @@ class DipoleGeometry:
             i, j = np.triu_indices(len(pos), k=1)
             pairs, dr = np.stack([i, j], axis=1), pos[i] - pos[j]
         else:
-            lx, ly, lz, xy, xz, yz = (float(v) for v in box_d)
-            # Candidates from MDAnalysis (its box is float32: search a little wider), then the
-            # minimum-image vector recomputed exactly in float64 from the lattice shift it found.
-            pairs, dr_found = stress.pairs_within(pos, stress.box_dimensions(lx, ly, lz, xy, xz, yz), cutoff_d * (1 + 1e-5))
-            pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
-            h = np.array([[lx, 0.0, 0.0], [xy, ly, 0.0], [xz, yz, lz]])
-            raw = pos[pairs[:, 0]] - pos[pairs[:, 1]]
-            shift = np.rint((np.asarray(dr_found, dtype=float) - raw) @ np.linalg.inv(h))
-            dr = raw + shift @ h
+            pairs, dr = stress.pairs_in_box(pos, box_d, cutoff_d)
         keep = np.einsum("pa,pa->p", dr, dr) < cutoff_d**2
         pairs, dr = pairs[keep], dr[keep]
         r = np.linalg.norm(dr, axis=1)

@@ -115,10 +115,27 @@ def pairs_within(positions: np.ndarray, dims: np.ndarray, cutoff: float) -> tupl
     return pairs, dr
 
 
-def native_dipole_tensor(style: str, positions, moments, dims, cutoff: float, volume: float) -> np.ndarray:
+def pairs_in_box(positions, box: tuple, cutoff: float) -> tuple[np.ndarray, np.ndarray]:
+    """Like pairs_within, for a LAMMPS box (lx, ly, lz, xy, xz, yz) with positions relative
+    to its lower corner, with exact float64 minimum-image vectors: MDAnalysis keeps boxes in
+    float32, so its candidates (searched a little wider) get their vectors recomputed from
+    the lattice shift it found."""
+    pos = np.asarray(positions, dtype=np.float64)
+    lx, ly, lz, xy, xz, yz = (float(v) for v in box)
+    pairs, dr_found = pairs_within(pos, box_dimensions(lx, ly, lz, xy, xz, yz), cutoff * (1 + 1e-5))
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    h = np.array([[lx, 0.0, 0.0], [xy, ly, 0.0], [xz, yz, lz]])
+    raw = pos[pairs[:, 0]] - pos[pairs[:, 1]]
+    shift = np.rint((np.asarray(dr_found, dtype=float) - raw) @ np.linalg.inv(h))
+    dr = raw + shift @ h
+    keep = np.einsum("pa,pa->p", dr, dr) < cutoff**2
+    return pairs[keep], dr[keep]
+
+
+def native_dipole_tensor(style: str, positions, moments, box: tuple, cutoff: float, volume: float) -> np.ndarray:
     """Full magnetic pair virial for LAMMPS's native dipole styles, which only report its
-    upper triangle (sum dx Fz, not sum dz Fx)."""
-    pairs, dr = pairs_within(positions, dims, cutoff)
+    upper triangle (sum dx Fz, not sum dz Fx). ``box``: (lx, ly, lz, xy, xz, yz)."""
+    pairs, dr = pairs_in_box(positions, box, cutoff)
     mi, mj = moments[pairs[:, 0]], moments[pairs[:, 1]]
     force = point_dipole_forces(dr, mi, mj) if style == "cut" else sf_dipole_forces(dr, mi, mj, cutoff)
     return pair_sum_tensor(dr, force, volume)
