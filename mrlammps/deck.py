@@ -120,7 +120,11 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     if not use_plugin:
         missing = []
         if scene.has_dipoles and scene.dipole.style == "point":
-            missing.append("dipole.style = 'point' (use 'cut' or 'sf', with field.multibody_correction = false)")
+            missing.append("dipole.style = 'point' (use 'sf', with field.multibody_correction = false)")
+        if scene.has_dipoles and scene.dipole.style == "cut":
+            # without the plugin the contact forces come from compute pair/local, which needs
+            # single() of every sub-style; lj/cut/dipole/cut has none
+            missing.append("dipole.style = 'cut' with the contact-force readout (use 'sf')")
         if scene.kinetics.rotation == "overdamped":
             missing.append("kinetics.rotation = 'overdamped' (use 'none')")
         if missing:

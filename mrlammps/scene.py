@@ -263,12 +263,6 @@ class Scene(_Section):
                 "the moments stay along the field (MODEL.md section 4); use dipole.style = 'point' "
                 "or kinetics.rotation = 'none'"
             )
-        if self.dipole.style == "cut" and self.has_dipoles:
-            problems.append(
-                "dipole.style = 'cut': LAMMPS's lj/cut/dipole/cut has no single(), which compute "
-                "pair/local needs to read the contact forces of the stress split; use 'point' (the same "
-                "exact point-dipole force inside the cut-off, with c_m optional) or 'sf'"
-            )
         box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
         reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
         if box_edge_d < 2 * (reach + 0.3):

@@ -88,3 +88,19 @@ def test_vdw_table_force_matches_hamaker(tmp_path, monkeypatch, r):
     expected = hamaker_force(max(r, 1.01)) * A / d  # negative: attraction toward +x neighbour
     assert -f[0] == pytest.approx(expected, rel=2e-3)
     assert f[0] > 0  # sphere 1 is pulled toward sphere 2
+
+
+def test_cut_style_runs_the_same_physics_as_point_without_cm(tmp_path, plugin_path):
+    """lj/cut/dipole/cut is the exact point-dipole force inside its cut-off: with c_m off and
+    no rotation, a run with it follows the package's point style sample by sample."""
+    from mrlammps.scene import load_scene
+    from mrlammps.simulation import run_scene
+
+    common = ["system.n_particles=150", "run.time_s=0.0006", "run.dump_frames=0",
+              "field.multibody_correction=false", "kinetics.rotation='none'"]
+    cut = run_scene(load_scene(overrides=common + ["dipole.style='cut'"]), tmp_path / "cut", plugin_path=plugin_path)
+    point = run_scene(load_scene(overrides=common), tmp_path / "point", plugin_path=plugin_path)
+    assert cut.ok and point.ok
+    a, b = cut.timeseries.iloc[:5], point.timeseries.iloc[:5]
+    for col in ("tau_plate_magnetic_Pa", "tau_xz_magnetic_Pa", "tau_plate_total_Pa", "magnetic_energy_per_particle_J"):
+        np.testing.assert_allclose(a[col], b[col], rtol=1e-6, atol=1e-9 * np.abs(b[col]).max())

@@ -60,9 +60,9 @@ def test_native_dipole_styles_refuse_what_they_cannot_do():
         {"dipole": {"style": "sf"}, "field": {"multibody_correction": False}, "kinetics": {"rotation": "none"}}
     )
     assert ok.dipole.style == "sf"
-    text = "\n".join(problems_of({"dipole": {"style": "cut"}, "field": {"multibody_correction": False},
-                                   "kinetics": {"rotation": "none"}}))
-    assert "single()" in text
+    cut = scene_from_dict({"dipole": {"style": "cut"}, "field": {"multibody_correction": False},
+                           "kinetics": {"rotation": "none"}})
+    assert cut.dipole.style == "cut"
 
 
 def test_presets_fill_material_and_friction_unless_given():
