@@ -21,9 +21,10 @@
    reduced with MPI_Allreduce (SUM, MAX), so they do not depend on the rank count beyond
    the summation order.
 
-   Registered by mrlammps_register_contacts_compute(), called from lammpsplugin_init()
+   Registered by mrlammps::register_contacts_compute(), called from lammpsplugin_init()
    in mrlammps_plugin.cpp. */
 
+#include "mrlammps_plugin.h"
 #include "atom.h"
 #include "compute.h"
 #include "error.h"
@@ -214,39 +215,13 @@ Compute *contacts_creator(LAMMPS *lmp, int narg, char **arg)
   return new ComputeMrContacts(lmp, narg, arg);
 }
 
-// same layout as the declaration in mrlammps_plugin.cpp (src/lammpsplugin.h)
-typedef void *(contacts_factory1)(void *);
-typedef void *(contacts_factory2)(void *, int, char **);
-struct contacts_plugin_t {
-  const char *version;
-  const char *style;
-  const char *name;
-  const char *info;
-  const char *author;
-  union {
-    contacts_factory1 *v1;
-    contacts_factory2 *v2;
-  } creator;
-  void *handle;
-};
-typedef void (*contacts_regfunc)(contacts_plugin_t *, void *);
 
 }    // namespace
 
-/* Called from lammpsplugin_init() in mrlammps_plugin.cpp with its arguments and
-   the version string it registered its own styles with. */
-extern "C" void mrlammps_register_contacts_compute(void *lmp, void *handle, void *regfunc,
-                                                   const char *version)
+void mrlammps::register_contacts_compute(void *lmp, void *handle, void *regfunc, const char *version)
 {
-  contacts_plugin_t plugin;
-  memset(&plugin, 0, sizeof(plugin));
-  plugin.version = version;
-  plugin.author = "mrlammps";
-  plugin.handle = handle;
-  plugin.style = "compute";
-  plugin.name = "mr/contacts";
-  plugin.info = "mrlammps compute mr/contacts (tangential contact virial, contact count, largest "
-                "overlap over all ranks)";
-  plugin.creator.v2 = (contacts_factory2 *) &contacts_creator;
-  (*(contacts_regfunc) regfunc)(&plugin, lmp);
+  mrlammps::register_style(lmp, handle, regfunc, version, "compute", "mr/contacts",
+                           "mrlammps compute mr/contacts (tangential contact virial, contact count, largest "
+                "overlap over all ranks)",
+                           nullptr, (lammpsplugin_factory2 *) &contacts_creator);
 }

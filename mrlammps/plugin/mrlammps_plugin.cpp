@@ -33,30 +33,7 @@
 #include <cstring>
 #include <mpi.h>
 
-extern "C" {
-typedef void *(lammpsplugin_factory1)(void *);
-typedef void *(lammpsplugin_factory2)(void *, int, char **);
-typedef struct {
-  const char *version;
-  const char *style;
-  const char *name;
-  const char *info;
-  const char *author;
-  union {
-    lammpsplugin_factory1 *v1;
-    lammpsplugin_factory2 *v2;
-  } creator;
-  void *handle;
-} lammpsplugin_t;
-typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
-void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
-// defined in pair_mr_contact.cpp; weak so that this file also builds on its own
-void mrlammps_register_contact(void *lmp, void *handle, void *regfunc, const char *version)
-    __attribute__((weak));
-// defined in compute_mr_contacts.cpp; weak as above
-void mrlammps_register_contacts_compute(void *lmp, void *handle, void *regfunc, const char *version)
-    __attribute__((weak));
-}
+#include "mrlammps_plugin.h"
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
@@ -477,39 +454,39 @@ char version_buf[64];
 
 }    // namespace
 
-extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
+void mrlammps::register_style(void *lmp, void *handle, void *regfunc, const char *version,
+                              const char *style, const char *name, const char *info,
+                              lammpsplugin_factory1 *v1, lammpsplugin_factory2 *v2)
 {
-  auto register_plugin = (lammpsplugin_regfunc) regfunc;
-  strncpy(version_buf, ((LAMMPS *) lmp)->version, sizeof(version_buf) - 1);
-  version_buf[sizeof(version_buf) - 1] = '\0';
-
   lammpsplugin_t plugin;
   memset(&plugin, 0, sizeof(plugin));
-  plugin.version = version_buf;
+  plugin.version = version;
   plugin.author = "mrlammps";
   plugin.handle = handle;
+  plugin.style = style;
+  plugin.name = name;
+  plugin.info = info;
+  if (v1)
+    plugin.creator.v1 = v1;
+  else
+    plugin.creator.v2 = v2;
+  (*(lammpsplugin_regfunc) regfunc)(&plugin, lmp);
+}
 
-  plugin.style = "fix";
-  plugin.name = "mr/overdamped";
-  plugin.info = "mrlammps fix mr/overdamped (overdamped integrator under shear)";
-  plugin.creator.v2 = (lammpsplugin_factory2 *) &fix_creator;
-  (*register_plugin)(&plugin, lmp);
-
-  plugin.style = "pair";
-  plugin.name = "mr/dipole";
-  plugin.info = "mrlammps pair mr/dipole (point dipoles with multibody correction)";
-  plugin.creator.v1 = (lammpsplugin_factory1 *) &pair_creator;
-  (*register_plugin)(&plugin, lmp);
-
-  plugin.style = "compute";
-  plugin.name = "mr/dipole/virial";
-  plugin.info = "mrlammps compute mr/dipole/virial (full 3x3 mr/dipole virial)";
-  plugin.creator.v2 = (lammpsplugin_factory2 *) &compute_creator;
-  (*register_plugin)(&plugin, lmp);
-
-  // pair mr/contact lives in pair_mr_contact.cpp (same shared object)
-  if (mrlammps_register_contact) mrlammps_register_contact(lmp, handle, regfunc, version_buf);
-  // compute mr/contacts lives in compute_mr_contacts.cpp (same shared object)
-  if (mrlammps_register_contacts_compute)
-    mrlammps_register_contacts_compute(lmp, handle, regfunc, version_buf);
+extern "C" void lammpsplugin_init(void *lmp, void *handle, void *regfunc)
+{
+  // LAMMPS keeps the struct's pointers for the whole process: a static copy of the version.
+  strncpy(version_buf, ((LAMMPS *) lmp)->version, sizeof(version_buf) - 1);
+  version_buf[sizeof(version_buf) - 1] = '\0';
+  mrlammps::register_style(lmp, handle, regfunc, version_buf, "fix", "mr/overdamped",
+                           "mrlammps fix mr/overdamped (overdamped integrator under shear)", nullptr,
+                           (lammpsplugin_factory2 *) &fix_creator);
+  mrlammps::register_style(lmp, handle, regfunc, version_buf, "pair", "mr/dipole",
+                           "mrlammps pair mr/dipole (point dipoles with multibody correction)",
+                           (lammpsplugin_factory1 *) &pair_creator, nullptr);
+  mrlammps::register_style(lmp, handle, regfunc, version_buf, "compute", "mr/dipole/virial",
+                           "mrlammps compute mr/dipole/virial (full 3x3 mr/dipole virial)", nullptr,
+                           (lammpsplugin_factory2 *) &compute_creator);
+  mrlammps::register_contact(lmp, handle, regfunc, version_buf);            // pair_mr_contact.cpp
+  mrlammps::register_contacts_compute(lmp, handle, regfunc, version_buf);   // compute_mr_contacts.cpp
 }

@@ -24,9 +24,10 @@
    The contact history is kept here, keyed by the two atom IDs, not in a fix
    NEIGH_HISTORY: the LAMMPS wheel ships no GRANULAR headers to build against. The
    store is per process, so the style runs on one MPI rank (checked in init_style).
-   The style is registered by mrlammps_register_contact(), called from
+   The style is registered by mrlammps::register_contact(), called from
    lammpsplugin_init() in mrlammps_plugin.cpp. */
 
+#include "mrlammps_plugin.h"
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
@@ -414,38 +415,12 @@ Pair *contact_creator(LAMMPS *lmp)
   return new PairMrContact(lmp);
 }
 
-// same layout as the declaration in mrlammps_plugin.cpp (src/lammpsplugin.h)
-typedef void *(contact_factory1)(void *);
-typedef void *(contact_factory2)(void *, int, char **);
-struct contact_plugin_t {
-  const char *version;
-  const char *style;
-  const char *name;
-  const char *info;
-  const char *author;
-  union {
-    contact_factory1 *v1;
-    contact_factory2 *v2;
-  } creator;
-  void *handle;
-};
-typedef void (*contact_regfunc)(contact_plugin_t *, void *);
 
 }    // namespace
 
-/* Called from lammpsplugin_init() in mrlammps_plugin.cpp with its arguments and
-   the version string it registered its own styles with. */
-extern "C" void mrlammps_register_contact(void *lmp, void *handle, void *regfunc,
-                                          const char *version)
+void mrlammps::register_contact(void *lmp, void *handle, void *regfunc, const char *version)
 {
-  contact_plugin_t plugin;
-  memset(&plugin, 0, sizeof(plugin));
-  plugin.version = version;
-  plugin.author = "mrlammps";
-  plugin.handle = handle;
-  plugin.style = "pair";
-  plugin.name = "mr/contact";
-  plugin.info = "mrlammps pair mr/contact (Hertz with cap, accumulated or per-step Mindlin spring)";
-  plugin.creator.v1 = (contact_factory1 *) &contact_creator;
-  (*(contact_regfunc) regfunc)(&plugin, lmp);
+  mrlammps::register_style(lmp, handle, regfunc, version, "pair", "mr/contact",
+                           "mrlammps pair mr/contact (Hertz with cap, accumulated or per-step Mindlin spring)",
+                           (lammpsplugin_factory1 *) &contact_creator, nullptr);
 }

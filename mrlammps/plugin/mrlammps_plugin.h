@@ -1,0 +1,37 @@
+/* mrlammps LAMMPS plugin: the plugin interface and the registration shared by its files.
+   The LAMMPS wheel does not ship src/lammpsplugin.h; this is its layout (checked against
+   src/PLUGIN/plugin.cpp of the LAMMPS version the wheel is built from). */
+
+#ifndef MRLAMMPS_PLUGIN_H
+#define MRLAMMPS_PLUGIN_H
+
+extern "C" {
+typedef void *(lammpsplugin_factory1)(void *);
+typedef void *(lammpsplugin_factory2)(void *, int, char **);
+typedef struct {
+  const char *version;
+  const char *style;
+  const char *name;
+  const char *info;
+  const char *author;
+  union {
+    lammpsplugin_factory1 *v1;
+    lammpsplugin_factory2 *v2;
+  } creator;
+  void *handle;
+} lammpsplugin_t;
+typedef void (*lammpsplugin_regfunc)(lammpsplugin_t *, void *);
+void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
+}
+
+namespace mrlammps {
+// Registers one style; exactly one of v1 (pair) / v2 (fix, compute) is set.
+void register_style(void *lmp, void *handle, void *regfunc, const char *version, const char *style,
+                    const char *name, const char *info, lammpsplugin_factory1 *v1,
+                    lammpsplugin_factory2 *v2);
+// Each further source file registers its styles (called from lammpsplugin_init).
+void register_contact(void *lmp, void *handle, void *regfunc, const char *version);
+void register_contacts_compute(void *lmp, void *handle, void *regfunc, const char *version);
+}    // namespace mrlammps
+
+#endif
