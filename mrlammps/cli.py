@@ -135,7 +135,7 @@ def cmd_snapshot(args) -> int:
 def cmd_sweep(args) -> int:
     from mrlammps.sweep import run_sweep  # noqa: PLC0415
 
-    table = run_sweep(args.matrix, args.output, jobs=args.jobs, scheduler=args.scheduler,
+    table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, scheduler=args.scheduler,
                       retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet)
     if args.dry_run:
         print(f"{len(table)} runs; decks under {Path(args.output) / 'runs'}/<key>/deck:")
@@ -314,7 +314,8 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)")
     p.add_argument("matrix", help="matrix TOML file")
     p.add_argument("-o", "--output", required=True, help="sweep directory")
-    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: number of cores)")
+    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: cores / ranks)")
+    p.add_argument("--ranks", type=int, default=1, help="MPI ranks per simulation (mpirun; default 1)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
     p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")

@@ -182,9 +182,10 @@ def run_status(run_dir: Path) -> str | None:
     return status if status in ("completed", "failed") else None
 
 
-def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = False) -> dict[str, Any]:
+def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = False, ranks: int = 1) -> dict[str, Any]:
     """Run one scene into run_dir (worker side; picklable). Holds an exclusive lock on the
-    directory while running, so a resumed sweep never runs the same key twice at once."""
+    directory while running, so a resumed sweep never runs the same key twice at once.
+    ``ranks`` > 1: the simulation runs under mpirun in a child process (killed with us)."""
     from mrlammps.simulation import run_scene  # noqa: PLC0415
 
     _die_with_parent()
@@ -200,13 +201,38 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
                 shutil.rmtree(child) if child.is_dir() else child.unlink()
         started = time.perf_counter()
         try:
-            result = run_scene(scene_from_dict(scene_data), run_dir_p, progress=False)
+            scene = scene_from_dict(scene_data)
+            if ranks > 1:
+                return _run_under_mpirun(scene, run_dir_p, ranks)
+            result = run_scene(scene, run_dir_p, progress=False)
             return {"status": result.status, "reused": False, "error": result.summary.get("error")}
         except Exception as exc:  # a run that cannot even start is a failed run, not a dead sweep
             summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "provenance": {"wall_s": time.perf_counter() - started}}
             _atomic_write(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
             return {"status": "failed", "reused": False, "error": summary["error"]}
+
+
+def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
+    import subprocess  # noqa: PLC0415
+    import sys  # noqa: PLC0415
+
+    from mrlammps.tomlio import dumps_toml  # noqa: PLC0415
+
+    mpirun = Path(sys.executable).parent / "mpirun"
+    if not mpirun.exists():
+        mpirun = Path(shutil.which("mpirun") or "mpirun")
+    scene_file = run_dir / "scene.input.toml"
+    scene_file.write_text(dumps_toml(scene.resolved()))
+    cmd = [str(mpirun), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run", str(scene_file),
+           "-o", str(run_dir), "--quiet", "--overwrite"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    status = run_status(run_dir)
+    if status is None:  # died before writing its summary
+        error = f"mpirun exited {proc.returncode}: {proc.stderr.strip()[-2000:]}"
+        _atomic_write(run_dir / "summary.json", json.dumps({"status": "failed", "error": error}) + "\n")
+        return {"status": "failed", "reused": False, "error": error}
+    return {"status": status, "reused": False, "error": json.loads((run_dir / "summary.json").read_text()).get("error")}
 
 
 def _die_with_parent() -> None:
@@ -317,6 +343,7 @@ def run_sweep(
     sweep_dir: str | Path,
     *,
     jobs: int | None = None,
+    ranks: int = 1,
     scheduler: str | None = None,
     retry_failed: bool = False,
     dry_run: bool = False,
@@ -351,10 +378,13 @@ def run_sweep(
         from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
 
         resolve_plugin()
-    executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs or os.cpu_count() or 1)
+    if ranks < 1:
+        raise MatrixError(f"--ranks {ranks}: must be at least 1")
+    default_jobs = max(1, (os.cpu_count() or 1) // ranks)
+    executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs or default_jobs)
     bar = _SweepProgress(len(specs), done_before, progress)
     try:
-        futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed): s
+        futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed, ranks): s
                    for s in todo}
         running = {s.key: s for s in todo}  # submitted, not finished (queued or running)
         bar.update(running)

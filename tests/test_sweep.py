@@ -178,3 +178,20 @@ def test_analyze_a_sweep_adds_structure_to_the_table(tmp_path, capsys):
     assert (tmp_path / "c_gr.png").exists() and "structure (steady state)" in capsys.readouterr().out
     assert main(["plot", str(out), "--x", "friction.mu", "--y", "structure_contact_number",
                  "-o", str(tmp_path / "s.png")]) == 0
+
+
+def test_several_mpi_ranks_per_simulation(tmp_path):
+    import shutil as _shutil
+
+    mpirun = Path(sys.executable).parent / "mpirun"
+    if not mpirun.exists() and not _shutil.which("mpirun"):
+        pytest.skip("no mpirun")
+    out = tmp_path / "sweep"
+    assert main(["sweep", str(write_matrix(tmp_path / "m.toml", mus="[0.5]")), "-o", str(out), "-j", "1",
+                 "--ranks", "2", "--quiet"]) == 0
+    run = next((out / "runs").iterdir())
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["status"] == "completed" and summary["provenance"]["mpi_ranks"] == 2
+    one = run_sweep(write_matrix(tmp_path / "m1.toml", mus="[0.5]"), tmp_path / "one", jobs=1, progress=False)
+    two = collect(out)
+    assert two["tau_plate_total_Pa"][0] == pytest.approx(one["tau_plate_total_Pa"][0], rel=0.05)
