@@ -126,6 +126,13 @@ def run_scene(
         check_parallel(deck, nranks)  # before LAMMPS runs anything
     except DeckError as exc:
         raise DeckError(f"{exc}. ({plugin_note})") from None
+    if rank == 0 and scene.run.timestep_s != "auto" and deck.timestep.dt_s > deck.timestep.bound_s:
+        print(
+            f"warning: run.timestep_s = {deck.timestep.dt_s:.3g} s exceeds the stability bound "
+            f"{deck.timestep.bound_s:.3g} s ({deck.timestep.limited_by}); the run may blow up "
+            '(run.timestep_s = "auto" uses the bound)',
+            file=sys.stderr,
+        )
     bar = _Progress(deck, progress and rank == 0)
     started = time.strftime("%Y-%m-%dT%H:%M:%S%z")
     try:

@@ -137,3 +137,12 @@ def test_analyze_and_snapshot_commands(small_run):
     assert main(["snapshot", str(small_run), "--time", "1ms", "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["analyze", str(small_run / "missing")]) == 2
+
+
+def test_a_time_step_above_the_bound_is_warned_about_at_the_start(tmp_path, capsys):
+    scene = load_scene(overrides=["system.n_particles=150", "run.time_s=0.00002", "run.dump_frames=0",
+                                  "run.timestep_s=2e-7"])
+    result = run_scene(scene, tmp_path / "w")
+    err = capsys.readouterr().err
+    assert "exceeds the stability bound" in err and "auto" in err
+    assert any("exceeds the stability bound" in n for n in result.summary["notes"])
