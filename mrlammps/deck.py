@@ -152,7 +152,11 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         else:
             coeff = "0.0 1.0"  # epsilon 0: no Lennard-Jones part, dipole terms only
             comment = f"LAMMPS {style}, epsilon 0 (dipole terms only), cut-off {rc:g} d"
-        pairs.append({"name": style, "style_args": f"{style} {_num(rc)}", "coeff_args": coeff, "comment": comment})
+        style_args = f"{style} {_num(rc)}"
+        if scene.dipole.every_steps > 1:  # multiple time stepping (pair mr/dipole only: Dipole refuses others)
+            style_args += f" every {scene.dipole.every_steps}"
+            comment += f"; evaluated every {scene.dipole.every_steps} steps, reused (forces and virial) in between"
+        pairs.append({"name": style, "style_args": style_args, "coeff_args": coeff, "comment": comment})
         pressure_computes.append({"id": "pres_magnetic", "substyle": style})
         contributions.append("magnetic")
     if scene.material.hamaker_J > 0:

@@ -175,6 +175,23 @@ class Dipole(_Section):
         "sf: LAMMPS lj/sf/dipole/sf (shifted force, smooth at the cut-off, no c_m)",
     )
     cutoff_d: float = Field(4.0, ge=1.5, le=20.0, description="dipole cut-off, in units of d")
+    every_steps: int = Field(
+        1,
+        ge=1,
+        le=100,
+        description="multiple time stepping: evaluate the dipole forces every K steps and reuse "
+        "them (with their virial) in between; point style only (1: every step)",
+    )
+
+    @model_validator(mode="after")
+    def _every_steps_point_only(self) -> "Dipole":
+        if self.every_steps != 1 and self.style != "point":
+            raise ValueError(
+                f"dipole.every_steps = {self.every_steps} (multiple time stepping) needs the package "
+                f"pair mr/dipole, dipole.style = 'point'; the native LAMMPS style {self.style!r} "
+                "evaluates every step: set dipole.every_steps = 1 or dipole.style = 'point'"
+            )
+        return self
 
 
 class Kinetics(_Section):

@@ -3,7 +3,7 @@
 
    Styles (LAMMPS reduced units, atom_style hybrid sphere dipole):
      fix ID group mr/overdamped XI XIR ROT          ROT = overdamped | none
-     pair_style mr/dipole CUTOFF
+     pair_style mr/dipole CUTOFF [every K]           K = 1..100 (multiple time stepping)
      pair_coeff * * CM [CUTOFF]                      CM = 0 | 1
      compute ID all mr/dipole/virial                 global vector of 9
    and, registered from their own files: pair_style mr/contact (pair_mr_contact.cpp),
@@ -164,7 +164,18 @@ class FixMrOverdamped : public Fix {
 };
 
 /* ======================================================================
-   pair_style mr/dipole CUTOFF ; pair_coeff * * CM [CUTOFF]
+   pair_style mr/dipole CUTOFF [every K] ; pair_coeff * * CM [CUTOFF]
+
+   every K (multiple time stepping): the dipole forces are evaluated on steps
+   with ntimestep % K == 0, on every setup (each `run`), when per-atom energy or
+   virial is requested, and on several MPI ranks on every reneighbouring step;
+   on the other steps the stored forces of the last evaluation are added again.
+   Stored per atom tag as the total force on each owned atom (ghost
+   contributions summed onto their owners by this style's own reverse comm),
+   so the atom reordering and ghost rebuild of reneighbouring do not matter on
+   one rank. The global energy, the 6-component virial and virial9 of that
+   evaluation are reported again on the reused steps: the virial stays the one
+   of the forces applied. K = 1 is the plain per-step evaluation, unchanged.
    ====================================================================== */
 
 class PairMrDipole : public Pair {
@@ -178,6 +189,7 @@ class PairMrDipole : public Pair {
     single_enable = 1;
     restartinfo = 0;
     writedata = 0;
+    comm_reverse = 3;    // own reverse comm of the force buffer (every K > 1)
     cut_global = 0.0;
     cut = nullptr;
     cm = nullptr;
@@ -192,15 +204,219 @@ class PairMrDipole : public Pair {
       memory->destroy(cut);
       memory->destroy(cm);
     }
+    memory->destroy(fbuf);
+    memory->destroy(fstore);
+    memory->destroy(tagstore);
   }
 
   void compute(int eflag, int vflag) override
   {
-    ev_init(eflag, vflag);
-    for (double &w : virial9) w = 0.0;
+    if (every == 1) {
+      ev_init(eflag, vflag);
+      for (double &w : virial9) w = 0.0;
+      pair_forces(atom->f);
+      // no torques: moments are held along the field by construction
+      if (vflag_fdotr) virial_fdotr_compute();
+      return;
+    }
 
-    double **x = atom->x;
+    const int nlocal = atom->nlocal;
+    const int per_atom = (eflag & ENERGY_ATOM) || (vflag & (VIRIAL_ATOM | VIRIAL_CENTROID));
+    int fresh = !stored || update->setupflag || (update->ntimestep % every == 0) || per_atom;
+    if (comm->nprocs > 1) {
+      // atoms change rank only on reneighbouring steps, which every rank shares
+      if (neighbor->ago == 0) fresh = 1;
+      if (!fresh && nstored != nlocal)
+        error->one(FLERR, "Pair mr/dipole every: stored forces of {} atoms, {} owned now", nstored,
+                   nlocal);
+    } else if (nstored != nlocal) {
+      fresh = 1;
+    }
+
     double **f = atom->f;
+    if (!fresh) {
+      ev_init(eflag, vflag);
+      for (int k = 0; k < nstored; k++) {
+        const int i = atom->map(tagstore[k]);
+        if (i < 0 || i >= nlocal)
+          error->one(FLERR, "Pair mr/dipole every: atom {} with a stored force is not owned here",
+                     tagstore[k]);
+        f[i][0] += fstore[k][0];
+        f[i][1] += fstore[k][1];
+        f[i][2] += fstore[k][2];
+      }
+      if (eflag_global) eng_vdwl = eng_store;
+      if (vflag_global)
+        for (int p = 0; p < 6; p++) virial[p] = virial_store[p];
+      for (int p = 0; p < 9; p++) virial9[p] = virial9_store[p];
+      return;
+    }
+
+    // Fresh evaluation: always tally the global energy and virial (a later step
+    // that reuses these forces may be a thermo step that asks for them).
+    ev_init(eflag | ENERGY_GLOBAL, vflag | VIRIAL_PAIR);
+    for (double &w : virial9) w = 0.0;
+    const int nall = nlocal + atom->nghost;
+    if (atom->nmax > maxbuf) {
+      maxbuf = atom->nmax;
+      memory->destroy(fbuf);
+      memory->destroy(fstore);
+      memory->destroy(tagstore);
+      memory->create(fbuf, maxbuf, 3, "pair:mr/dipole:fbuf");
+      memory->create(fstore, maxbuf, 3, "pair:mr/dipole:fstore");
+      memory->create(tagstore, maxbuf, "pair:mr/dipole:tagstore");
+    }
+    for (int i = 0; i < nall; i++) fbuf[i][0] = fbuf[i][1] = fbuf[i][2] = 0.0;
+    pair_forces(fbuf);
+    if (force->newton_pair) comm->reverse_comm(this);
+    const tagint *tag = atom->tag;
+    for (int i = 0; i < nlocal; i++) {
+      f[i][0] += fbuf[i][0];
+      f[i][1] += fbuf[i][1];
+      f[i][2] += fbuf[i][2];
+      fstore[i][0] = fbuf[i][0];
+      fstore[i][1] = fbuf[i][1];
+      fstore[i][2] = fbuf[i][2];
+      tagstore[i] = tag[i];
+    }
+    nstored = nlocal;
+    stored = 1;
+    eng_store = eng_vdwl;
+    for (int p = 0; p < 6; p++) virial_store[p] = virial[p];
+    for (int p = 0; p < 9; p++) virial9_store[p] = virial9[p];
+  }
+
+  int pack_reverse_comm(int n, int first, double *buf) override
+  {
+    int m = 0;
+    for (int i = first; i < first + n; i++) {
+      buf[m++] = fbuf[i][0];
+      buf[m++] = fbuf[i][1];
+      buf[m++] = fbuf[i][2];
+    }
+    return m;
+  }
+
+  void unpack_reverse_comm(int n, int *list, double *buf) override
+  {
+    int m = 0;
+    for (int i = 0; i < n; i++) {
+      const int j = list[i];
+      fbuf[j][0] += buf[m++];
+      fbuf[j][1] += buf[m++];
+      fbuf[j][2] += buf[m++];
+    }
+  }
+
+  void settings(int narg, char **arg) override
+  {
+    if (narg != 1 && !(narg == 3 && strcmp(arg[1], "every") == 0))
+      error->all(FLERR, "Illegal pair_style mr/dipole command: expected CUTOFF [every K]");
+    cut_global = utils::numeric(FLERR, arg[0], false, lmp);
+    if (!(cut_global > 0.0)) error->all(FLERR, "Pair mr/dipole: CUTOFF must be > 0");
+    every = 1;
+    if (narg == 3) every = utils::inumeric(FLERR, arg[2], false, lmp);
+    if (every < 1 || every > 100)
+      error->all(FLERR, "Pair mr/dipole: every K must be 1..100 (got {})", arg[2]);
+    // K > 1: the reused forces are added to owned atoms only, so F.r over ghosts would
+    // miss them; the global virial is tallied per pair (and stored) instead
+    no_virial_fdotr_compute = (every > 1) ? 1 : 0;
+    stored = 0;
+    if (allocated) {
+      for (int i = 1; i <= atom->ntypes; i++)
+        for (int j = i; j <= atom->ntypes; j++)
+          if (setflag[i][j]) cut[i][j] = cut_global;
+    }
+  }
+
+  void coeff(int narg, char **arg) override
+  {
+    if (narg < 3 || narg > 4)
+      error->all(FLERR, "Incorrect args for pair coefficients: pair_coeff I J CM [CUTOFF]");
+    if (!allocated) allocate();
+    int ilo, ihi, jlo, jhi;
+    utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
+    utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
+    const int cmflag = utils::inumeric(FLERR, arg[2], false, lmp);
+    if (cmflag != 0 && cmflag != 1) error->all(FLERR, "Pair mr/dipole: CM must be 0 or 1");
+    double cut_one = cut_global;
+    if (narg == 4) cut_one = utils::numeric(FLERR, arg[3], false, lmp);
+    if (!(cut_one > 0.0)) error->all(FLERR, "Pair mr/dipole: cutoff must be > 0");
+    int count = 0;
+    for (int i = ilo; i <= ihi; i++)
+      for (int j = MAX(jlo, i); j <= jhi; j++) {
+        cm[i][j] = cmflag;
+        cut[i][j] = cut_one;
+        setflag[i][j] = 1;
+        count++;
+      }
+    if (count == 0) error->all(FLERR, "Incorrect args for pair coefficients");
+  }
+
+  void init_style() override
+  {
+    if (!atom->mu_flag) error->all(FLERR, "Pair mr/dipole requires atom attribute mu (dipole)");
+    if (!atom->radius_flag)
+      error->all(FLERR, "Pair mr/dipole requires atom attribute radius (sphere)");
+    neighbor->add_request(this);
+    stored = 0;    // a new run starts with a fresh evaluation (setup does anyway)
+  }
+
+  double init_one(int i, int j) override
+  {
+    if (setflag[i][j] == 0) {    // trivial mixing
+      cut[i][j] = mix_distance(cut[i][i], cut[j][j]);
+      cm[i][j] = (cm[i][i] != 0.0 || cm[j][j] != 0.0) ? 1.0 : 0.0;
+    }
+    cut[j][i] = cut[i][j];
+    cm[j][i] = cm[i][j];
+    return cut[i][j];
+  }
+
+  /* The dipole force is not central (not along del), so it cannot be written
+     as fforce * del as compute pair/local and the other single() users expect.
+     single() exists only so that compute pair/local (for the contact sub-style)
+     works on a pair_style hybrid/overlay containing this style: it returns zero
+     energy and zero fforce, with no extra values (svector). */
+  double single(int, int, int, int, double, double, double, double &fforce) override
+  {
+    fforce = 0.0;
+    return 0.0;
+  }
+
+  void *extract(const char *str, int &dim) override
+  {
+    if (strcmp(str, "virial9") == 0) {
+      dim = 1;
+      return (void *) virial9;
+    }
+    if (strcmp(str, "cm") == 0) {
+      dim = 2;
+      return (void *) cm;
+    }
+    return nullptr;
+  }
+
+ private:
+  double cut_global;
+  double **cut;
+  double **cm;
+
+  // every K (multiple time stepping)
+  int every = 1;
+  int stored = 0;              // fstore holds a valid evaluation
+  int nstored = 0;             // owned atoms at that evaluation
+  int maxbuf = 0;
+  double **fbuf = nullptr;     // this evaluation's forces, owned + ghost (nmax)
+  double **fstore = nullptr;   // total dipole force on each owned atom, by position k
+  tagint *tagstore = nullptr;  // ... and that atom's tag
+  double eng_store = 0.0, virial_store[6] = {0, 0, 0, 0, 0, 0}, virial9_store[9] = {0};
+
+  /* The pair loop: forces into f (atom->f, or the private buffer), energy and
+     virial through ev_tally_xyz, virial9. */
+  void pair_forces(double **f)
+  {
+    double **x = atom->x;
     double **mu = atom->mu;
     const double *radius = atom->radius;
     const int *type = atom->type;
@@ -279,7 +495,7 @@ class PairMrDipole : public Pair {
 
         if (evflag) {
           double evdwl = 0.0;
-          if (eflag) evdwl = qqrd2e * (mimj - 3.0 * min * mjn) * rinv * rinv * rinv;
+          if (eflag_either) evdwl = qqrd2e * (mimj - 3.0 * min * mjn) * rinv * rinv * rinv;
           ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, fx, fy, fz, delx, dely, delz);
         }
       }
@@ -287,93 +503,7 @@ class PairMrDipole : public Pair {
       f[i][1] += fyi;
       f[i][2] += fzi;
     }
-    // no torques: moments are held along the field by construction
-    if (vflag_fdotr) virial_fdotr_compute();
   }
-
-  void settings(int narg, char **arg) override
-  {
-    if (narg != 1) error->all(FLERR, "Illegal pair_style mr/dipole command: expected CUTOFF");
-    cut_global = utils::numeric(FLERR, arg[0], false, lmp);
-    if (!(cut_global > 0.0)) error->all(FLERR, "Pair mr/dipole: CUTOFF must be > 0");
-    if (allocated) {
-      for (int i = 1; i <= atom->ntypes; i++)
-        for (int j = i; j <= atom->ntypes; j++)
-          if (setflag[i][j]) cut[i][j] = cut_global;
-    }
-  }
-
-  void coeff(int narg, char **arg) override
-  {
-    if (narg < 3 || narg > 4)
-      error->all(FLERR, "Incorrect args for pair coefficients: pair_coeff I J CM [CUTOFF]");
-    if (!allocated) allocate();
-    int ilo, ihi, jlo, jhi;
-    utils::bounds(FLERR, arg[0], 1, atom->ntypes, ilo, ihi, error);
-    utils::bounds(FLERR, arg[1], 1, atom->ntypes, jlo, jhi, error);
-    const int cmflag = utils::inumeric(FLERR, arg[2], false, lmp);
-    if (cmflag != 0 && cmflag != 1) error->all(FLERR, "Pair mr/dipole: CM must be 0 or 1");
-    double cut_one = cut_global;
-    if (narg == 4) cut_one = utils::numeric(FLERR, arg[3], false, lmp);
-    if (!(cut_one > 0.0)) error->all(FLERR, "Pair mr/dipole: cutoff must be > 0");
-    int count = 0;
-    for (int i = ilo; i <= ihi; i++)
-      for (int j = MAX(jlo, i); j <= jhi; j++) {
-        cm[i][j] = cmflag;
-        cut[i][j] = cut_one;
-        setflag[i][j] = 1;
-        count++;
-      }
-    if (count == 0) error->all(FLERR, "Incorrect args for pair coefficients");
-  }
-
-  void init_style() override
-  {
-    if (!atom->mu_flag) error->all(FLERR, "Pair mr/dipole requires atom attribute mu (dipole)");
-    if (!atom->radius_flag)
-      error->all(FLERR, "Pair mr/dipole requires atom attribute radius (sphere)");
-    neighbor->add_request(this);
-  }
-
-  double init_one(int i, int j) override
-  {
-    if (setflag[i][j] == 0) {    // trivial mixing
-      cut[i][j] = mix_distance(cut[i][i], cut[j][j]);
-      cm[i][j] = (cm[i][i] != 0.0 || cm[j][j] != 0.0) ? 1.0 : 0.0;
-    }
-    cut[j][i] = cut[i][j];
-    cm[j][i] = cm[i][j];
-    return cut[i][j];
-  }
-
-  /* The dipole force is not central (not along del), so it cannot be written
-     as fforce * del as compute pair/local and the other single() users expect.
-     single() exists only so that compute pair/local (for the contact sub-style)
-     works on a pair_style hybrid/overlay containing this style: it returns zero
-     energy and zero fforce, with no extra values (svector). */
-  double single(int, int, int, int, double, double, double, double &fforce) override
-  {
-    fforce = 0.0;
-    return 0.0;
-  }
-
-  void *extract(const char *str, int &dim) override
-  {
-    if (strcmp(str, "virial9") == 0) {
-      dim = 1;
-      return (void *) virial9;
-    }
-    if (strcmp(str, "cm") == 0) {
-      dim = 2;
-      return (void *) cm;
-    }
-    return nullptr;
-  }
-
- private:
-  double cut_global;
-  double **cut;
-  double **cm;
 
   void allocate()
   {

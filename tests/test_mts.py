@@ -1,0 +1,167 @@
+"""Multiple time stepping of the dipole forces (dipole.every_steps = K, pair mr/dipole every K):
+the deck, the refusals, and the forces and virial on the real engine."""
+
+from __future__ import annotations
+
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mrlammps.deck import build_deck
+from mrlammps.results import read_timeseries
+from mrlammps.scene import SceneError, load_scene
+from mrlammps.simulation import run_scene
+
+# 60 moments at phi = 0.05 with contacts and van der Waals (box 8.6 d, dipole cut-off 3 d).
+FROZEN = {
+    "field": {"H_kA_per_m": 34.0},
+    "material": {"hamaker_J": 3e-20},
+    "system": {"n_particles": 60, "volume_fraction": 0.05},
+    "dipole": {"cutoff_d": 3.0},
+}
+
+
+def _positions(n: int, edge: float, seed: int = 7) -> np.ndarray:
+    """Random positions with no overlap (centres >= 1.02 d apart, minimum image), some near contact."""
+    rng = np.random.default_rng(seed)
+    pts: list[np.ndarray] = []
+    while len(pts) < n:
+        p = rng.uniform(0, edge, 3)
+        if all(np.linalg.norm((p - q + edge / 2) % edge - edge / 2) >= 1.02 for q in pts):
+            pts.append(p)
+    return np.array(pts)
+
+
+def test_deck_has_every_only_when_k_above_one(make_scene):
+    plain = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}}), "/nonexistent/plugin.so")
+    one = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}, "dipole": {"every_steps": 1}}), "/nonexistent/plugin.so")
+    four = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}, "dipole": {"every_steps": 4}}), "/nonexistent/plugin.so")
+    assert one.text == plain.text and " every " not in plain.text.split("pair_style")[1].splitlines()[0]
+    style_line = next(line for line in four.text.splitlines() if line.startswith("pair_style"))
+    assert "mr/dipole 4.0 every 4 " in style_line + " "
+
+
+@pytest.mark.parametrize("style", ["cut", "sf"])
+def test_native_styles_refuse_k_above_one(style):
+    with pytest.raises(SceneError, match="every_steps = 2.*dipole.style = 'point'"):
+        load_scene(None, [f"dipole.style='{style}'", "field.multibody_correction=false",
+                          "kinetics.rotation='none'", "dipole.every_steps=2"])
+    with pytest.raises(SceneError, match="every_steps"):
+        load_scene(None, ["dipole.every_steps=101"])
+    with pytest.raises(SceneError, match="every_steps"):
+        load_scene(None, ["dipole.every_steps=0"])
+
+
+def _frozen_state(make_scene, live_deck, k: int, steps: int, churn: bool):
+    """Run ``steps`` steps with no integrator (atoms never move); forces, the magnetic virial
+    and energy at the last step. ``churn``: reneighbour and re-sort the atoms every step."""
+    scene = make_scene({**FROZEN, "dipole": {**FROZEN["dipole"], "every_steps": k}})
+    edge = build_deck(scene, "/nonexistent/plugin.so").derived.box_edge_red
+    lmp, _ = live_deck(scene, _positions(scene.system.n_particles, edge), then=None)
+    lmp.command("unfix kinetics")
+    if churn:
+        lmp.command("neigh_modify every 1 delay 0 check no")
+        lmp.command("atom_modify sort 1 1.0")
+    lmp.command(f"run {steps} post no")
+    assert lmp.get_thermo("step") == steps
+    nlocal = lmp.extract_setting("nlocal")
+    ids = np.array(lmp.numpy.extract_atom("id")[:nlocal])
+    f = np.array(lmp.numpy.extract_atom("f")[:nlocal], dtype=float)[np.argsort(ids)]
+    out = {"f": f}
+    for name, size in (("mag_virial", 9), ("pres_magnetic", 6), ("pair_virial", 6)):
+        out[name] = np.array([lmp.extract_compute(name, 0, 1)[i] for i in range(size)])
+    out["energy"] = lmp.extract_compute("mag_energy", 0, 0)
+    return out
+
+
+@pytest.mark.parametrize("churn", [False, True], ids=["fixed-order", "resorted"])
+@pytest.mark.parametrize("steps", [5, 6, 8])
+def test_frozen_configuration_same_forces_and_virial(make_scene, live_deck, steps, churn):
+    """Atoms at rest: the reused forces (steps 5, 6: last evaluation at step 4) and the fresh
+    ones (step 8) equal the per-step evaluation, and so do the virials and the energy."""
+    ref = _frozen_state(make_scene, live_deck, 1, steps, churn)
+    mts = _frozen_state(make_scene, live_deck, 4, steps, churn)
+    assert np.abs(ref["f"]).max() > 0 and abs(ref["mag_virial"][2 * 3 + 0]) > 0
+    scale = np.abs(ref["f"]).max()
+    np.testing.assert_allclose(mts["f"], ref["f"], rtol=0, atol=1e-12 * scale)
+    for name in ("mag_virial", "pres_magnetic", "pair_virial"):
+        np.testing.assert_allclose(mts[name], ref[name], rtol=1e-12, atol=1e-12 * np.abs(ref[name]).max(),
+                                   err_msg=name)
+    assert mts["energy"] == pytest.approx(ref["energy"], rel=1e-12)
+
+
+def test_reused_forces_are_the_stored_ones_when_atoms_move(make_scene, live_deck):
+    """With the atoms moving, steps 1-3, 5-7 and 9 report the magnetic virial of the last
+    evaluation (steps 0, 4, 8) exactly, and the evaluations themselves differ."""
+    scene = make_scene({**FROZEN, "dipole": {**FROZEN["dipole"], "every_steps": 4}})
+    edge = build_deck(scene, "/nonexistent/plugin.so").derived.box_edge_red
+    lmp, _ = live_deck(scene, _positions(scene.system.n_particles, edge), then=None)
+    lmp.command("unfix kinetics")
+    # a shear-like motion (0.001 z per step along x): the pair separations change every step
+    lmp.command("variable mts_vx atom 0.001*z/dt")
+    lmp.command("fix drift all move variable NULL NULL NULL v_mts_vx NULL NULL")
+    lmp.command("fix record all ave/time 1 1 1 c_mag_virial[*] file mag_virial.txt format ' %.17g'")
+    lmp.command("run 9 post no")
+    lmp.command("unfix record")  # flushes and closes the file
+    rows = np.loadtxt("mag_virial.txt")
+    seen = {int(r[0]): r[1:] for r in rows}
+    assert sorted(seen) == list(range(10))
+    for fresh in (0, 4, 8):
+        reused = [fresh + 1, fresh + 2, fresh + 3] if fresh < 8 else [9]
+        for step in reused:
+            assert np.array_equal(seen[step], seen[fresh]), (fresh, step)
+    assert not np.allclose(seen[4], seen[3], rtol=1e-9, atol=0)
+    assert not np.allclose(seen[8], seen[7], rtol=1e-9, atol=0)
+
+
+@pytest.fixture(scope="module")
+def sheared(tmp_path_factory):
+    out = {}
+    root = tmp_path_factory.mktemp("mts")
+    for k in (1, 4):
+        scene = load_scene(None, ["system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0",
+                                  f"dipole.every_steps={k}"])
+        run_scene(scene, root / f"k{k}")
+        out[k] = read_timeseries(root / f"k{k}")
+    return out
+
+
+def test_sheared_stress_with_k4_agrees_with_k1(sheared):
+    one, four = sheared[1], sheared[4]
+    assert len(one) == len(four) and (one["step"] == four["step"]).all()
+    # A short window from the same start (the trajectories have not decorrelated yet): the
+    # mean stress within 3 % of its rms size (a mean can cross zero; single samples are spiky).
+    window = slice(1, len(one) // 4)
+    for c in ("tau_plate_total_Pa", "tau_plate_magnetic_Pa", "tau_plate_normal_Pa"):
+        a, b = one[c].iloc[window], four[c].iloc[window]
+        size = np.sqrt((a**2).mean())
+        assert abs(b.mean() - a.mean()) <= 0.03 * size, (c, a.mean(), b.mean(), size)
+    assert not np.array_equal(one["tau_plate_magnetic_Pa"], four["tau_plate_magnetic_Pa"]), "K = 4 took effect"
+
+
+MPIRUN = shutil.which("mpirun", path=str(Path(sys.executable).parent)) or shutil.which("mpirun")
+ROOT = Path(__file__).resolve().parent.parent
+
+
+@pytest.mark.skipif(MPIRUN is None, reason="mpirun not found (pip install 'lammps[mpi]')")
+def test_two_ranks_with_k4_agree_with_one_rank(tmp_path, plugin_path, sheared):
+    """On several ranks the stored forces are refreshed on every reneighbouring step too
+    (atoms change rank there): the same short-window stress as on one rank."""
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    cmd = [MPIRUN, "-np", "2", sys.executable, "-m", "mrlammps.cli", "run", "-o", str(tmp_path / "np2"), "--quiet"]
+    for o in ("system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0", "dipole.every_steps=4"):
+        cmd += ["--set", o]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, check=False)
+    assert proc.returncode == 0, proc.stderr[-2000:] + proc.stdout[-2000:]
+    one, two = sheared[1], pd.read_csv(tmp_path / "np2" / "timeseries.csv")
+    assert len(one) == len(two)
+    window = slice(1, len(one) // 4)
+    for c in ("tau_plate_total_Pa", "tau_plate_magnetic_Pa"):
+        a, b = one[c].iloc[window], two[c].iloc[window]
+        assert abs(b.mean() - a.mean()) <= 0.03 * np.sqrt((a**2).mean()), c
