@@ -24,7 +24,7 @@ DECK_FILE = "in.lammps"
 VDW_TABLE_FILE = "vdw.table"
 DUMP_FILE = "dump.lammpstrj"
 TABLE_POINTS = 4000
-NEIGHBOR_SKIN_D = 0.3
+NEIGHBOR_SKIN_D = 0.1  # d; fastest of 0.05..0.8 at the base condition (bench/bench_neighbor.py)
 TARGET_SAMPLES = 400
 
 # LAMMPS sub-style names of each force contribution.
