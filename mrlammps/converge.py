@@ -145,7 +145,7 @@ def run_convergence(
 
 def plot_convergence(result: pd.DataFrame, out_png: Path, observable: str = "tau_plate_total_Pa") -> Path:
     """log-log |error| against wall time per axis, with each axis's noise floor dashed."""
-    from mrlammps.plots import _pyplot  # noqa: PLC0415
+    from mrlammps.plots import _pyplot, _save  # noqa: PLC0415
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(6.5, 4.5))
@@ -165,7 +165,4 @@ def plot_convergence(result: pd.DataFrame, out_png: Path, observable: str = "tau
     ax.set_ylabel(f"|error| of {observable} (Pa)")
     ax.set_title("error vs cost; dashed: noise floor (reference's standard error, star)", fontsize=9)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)

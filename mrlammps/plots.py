@@ -16,6 +16,16 @@ def _pyplot():
     return plt
 
 
+def _save(fig, out_png: str | Path) -> Path:
+    import matplotlib.pyplot as plt  # noqa: PLC0415
+
+    fig.tight_layout()
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    plt.close(fig)
+    return out_png
+
+
 def plot_sweep(
     table: pd.DataFrame, x: str, out_png: str | Path, *, group: str | None = None, y: str = "tau_plate_total_Pa"
 ) -> Path:
@@ -44,11 +54,7 @@ def plot_sweep(
     if group:
         ax.legend()
     ax.set_title("mean ± blocked standard error")
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)
 
 
 def plot_timeseries(
@@ -71,11 +77,7 @@ def plot_timeseries(
     ax.set_xlabel("t (ms)")
     ax.set_ylabel(column.replace("_Pa", " (Pa)"))
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)
 
 
 def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
@@ -91,11 +93,7 @@ def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") ->
     ax.set_xlabel("t (ms)")
     ax.set_ylabel(f"tau_{kind} (Pa)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)
 
 
 def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
@@ -111,8 +109,4 @@ def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str]
     ax.set_xlabel("r / d")
     ax.set_ylabel("g(r)")
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    out_png = Path(out_png)
-    fig.savefig(out_png, dpi=120)
-    plt.close(fig)
-    return out_png
+    return _save(fig, out_png)
