@@ -448,11 +448,11 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     """One row per dump frame (step, time_s, contact number, clusters, class fractions,
     dip angle, thickness, magnetic energy per particle in J); writes structure.parquet,
     structure_summary.json (means over the second half of the frames) and structure.png."""
-    from mrlammps.dumps import open_dump  # noqa: PLC0415
+    from mrlammps.dumps import open_dump, step_times_s  # noqa: PLC0415
 
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
-    dt_s = summary["timestep"]["dt_s"]
+    time_of = step_times_s(run_dir)
     energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
     stress_Pa = summary["units"]["stress_Pa"]
     zeeman_J = _zeeman_J(run_dir, summary)
@@ -472,7 +472,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
             near = np.einsum("pa,pa->p", dr, dr) < (1.0 + tol) ** 2 * 1.0000001
             fc = frame_clusters(pos, dims, tol, pairs[near], dr[near])
             st = int(ts.data["step"])
-            row = {"frame": ts.frame, "step": st, "time_s": st * dt_s}
+            row = {"frame": ts.frame, "step": st, "time_s": time_of(st)}
             row.update(frame_summary(fc))
             if "c_atom_stress[5]" in ts.data:
                 # Shear stress carried by each cluster class: per-atom stress/atom is symmetric,
@@ -492,7 +492,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
             dips_f.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
             if ts.frame in keep_g and r_max <= max_rdf_range(dims) + 1e-9:
                 counts = rdf_counts(dr, edges)
-                g_frames[ts.frame] = (st * dt_s, counts[0] / rdf_norm(len(pos), box_volume(dims), edges))
+                g_frames[ts.frame] = (time_of(st), counts[0] / rdf_norm(len(pos), box_volume(dims), edges))
     df = pd.DataFrame(rows)
     df.to_parquet(run_dir / "structure.parquet", index=False)
     half = df.iloc[len(df) // 2:]

@@ -48,6 +48,53 @@ def cmd_render(args) -> int:
     return 0
 
 
+def _ranks_for(args, scene) -> tuple[int, str]:
+    """The rank count of `run`: --ranks N, or with --ranks auto (default) what pays
+    (engine.ranks_that_pay); 1 when already started by an MPI launcher."""
+    from mrlammps.engine import ranks_that_pay, under_mpi_launcher  # noqa: PLC0415
+    from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
+
+    if under_mpi_launcher() or args.ranks == "1" or args.no_plugin:
+        return 1, "one rank"
+    plugin_path, _ = resolve_plugin()
+    deck = build_deck(scene, plugin_path)
+    if args.ranks == "auto":
+        return ranks_that_pay(deck)
+    try:
+        ranks = int(args.ranks)
+    except ValueError:
+        raise SceneError([f"--ranks: {args.ranks!r} is neither 'auto' nor a whole number of MPI ranks >= 1"], "--ranks") from None
+    if ranks < 1:
+        raise SceneError([f"--ranks: {ranks} is not a whole number of MPI ranks >= 1"], "--ranks")
+    from mrlammps.engine import check_parallel  # noqa: PLC0415
+
+    check_parallel(deck, ranks)
+    return ranks, f"{ranks} MPI ranks (--ranks)"
+
+
+def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
+    """Run this same `run` command on ``ranks`` ranks under the mpirun of the mpich wheel.
+    Ctrl-C reaches every rank (same terminal process group); they agree to stop at one sample."""
+    import signal  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+
+    from mrlammps.sweep import mpirun_path  # noqa: PLC0415
+
+    cmd = [str(mpirun_path()), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run"]
+    cmd += [args.scene] if args.scene else []
+    for o in args.overrides:
+        cmd += ["--set", o]
+    cmd += ["-o", str(args.output)] if args.output else []
+    cmd += ["--overwrite"] * bool(args.overwrite) + ["--quiet"] * bool(args.quiet) + ["--ranks", "1"]
+    if not args.quiet:
+        print(f"running on {why}", file=sys.stderr)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the ranks handle Ctrl-C themselves
+    try:
+        return subprocess.run(cmd).returncode
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 def cmd_run(args) -> int:
     from mrlammps.simulation import report, run_scene  # noqa: PLC0415
 
@@ -56,6 +103,9 @@ def cmd_run(args) -> int:
     if (out / "summary.json").exists() and not args.overwrite:
         print(f"error: {out} already holds a run; use --overwrite or another -o", file=sys.stderr)
         return 2
+    ranks, why = _ranks_for(args, scene)
+    if ranks > 1:
+        return _relaunch_under_mpirun(args, ranks, why)
     result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True)
     if result.rank == 0:  # under mpirun every rank returns the same result
         print(report(result))
@@ -118,15 +168,15 @@ def cmd_snapshot(args) -> int:
     import json  # noqa: PLC0415
 
     from mrlammps.analysis import snapshot  # noqa: PLC0415
-    from mrlammps.dumps import open_dump  # noqa: PLC0415
+    from mrlammps.dumps import open_dump, step_times_s  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     frame = args.frame
     if args.time is not None:
-        dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+        time_of = step_times_s(run_dir)
         target = _parse_time_s(args.time)
         steps = [int(ts.data["step"]) for ts in open_dump(run_dir).trajectory]
-        frame = min(range(len(steps)), key=lambda k: abs(steps[k] * dt_s - target))
+        frame = min(range(len(steps)), key=lambda k: abs(time_of(steps[k]) - target))
     path = snapshot(run_dir, frame=frame, out_png=args.output)
     print(f"wrote {path}")
     return 0
@@ -292,6 +342,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace an existing run in the directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
+    p.add_argument("--ranks", default="auto", metavar="N|auto",
+                   help="MPI ranks for this simulation; auto (default): 2 or more when the scene is large "
+                        "enough to gain (at least 1000 spheres per rank) and can run on several ranks, "
+                        "relaunched under the bundled mpirun; 1: this process only")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp")
@@ -315,7 +369,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("matrix", help="matrix TOML file")
     p.add_argument("-o", "--output", required=True, help="sweep directory")
     p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: cores / ranks)")
-    p.add_argument("--ranks", type=int, default=1, help="MPI ranks per simulation (mpirun; default 1)")
+    p.add_argument("--ranks", type=int, default=None,
+                   help="MPI ranks per simulation (mpirun); default: 1 while there are at least as many runs "
+                        "as cores, else the ranks that pay on each run's share of the cores")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
     p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")

@@ -16,7 +16,7 @@ from typing import Any
 import jinja2
 
 from mrlammps import __version__
-from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive, multibody_correction
+from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive, dipole_every_steps, multibody_correction
 from mrlammps.hamaker import table_text
 from mrlammps.scene import Scene
 
@@ -26,6 +26,8 @@ DUMP_FILE = "dump.lammpstrj"
 TABLE_POINTS = 4000
 NEIGHBOR_SKIN_D = 0.1  # d; fastest of 0.05..0.8 at the base condition (bench/bench_neighbor.py)
 TARGET_SAMPLES = 400
+# dump `every` while no frame is due (adaptive step: the engine sets the frame's step itself).
+DUMP_NEVER = 2**31 - 1
 
 # LAMMPS sub-style names of each force contribution.
 DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/dipole/sf"}
@@ -55,6 +57,25 @@ class Deck:
     plugin_path: str | None
     files: dict[str, str] = field(default_factory=dict)  # name -> content written beside the script
     context: dict[str, Any] = field(default_factory=dict)
+    adaptive_timestep: bool = False  # dt adapted between samples (mrlammps.stepping)
+    sample_interval_s: float = 0.0  # simulated time between samples
+    every_steps: int = 1  # K of pair mr/dipole (multiple time stepping)
+    dump_every_samples: int = 0  # a dump frame every this many samples (0: no dump)
+
+    def timestep_command(self, dt_s: float) -> str:
+        """The LAMMPS command that sets the time step to ``dt_s`` seconds (between runs)."""
+        return _runtime().timestep(_num(dt_s / self.derived.time_unit))
+
+    def stop_agreement_commands(self) -> str:
+        """Commands defining compute mr_stop: the largest stop flag over all MPI ranks."""
+        return _runtime().stop_agreement()
+
+    def stop_flag_command(self, stop: bool) -> str:
+        return _runtime().stop_flag(1 if stop else 0)
+
+    def dump_at_command(self, step: int | None) -> str:
+        """The command that makes the next dump frame fall on ``step`` (None: no frame due)."""
+        return _runtime().dump_every(DUMP_NEVER if step is None else int(step))
 
     @property
     def text(self) -> str:
@@ -96,6 +117,11 @@ def _environment() -> jinja2.Environment:
     )
 
 
+def _runtime():
+    """Macros of templates/runtime.lmp.j2: the commands the engine issues between runs."""
+    return _environment().get_template("runtime.lmp.j2").module
+
+
 def _num(x: float) -> str:
     """A float as LAMMPS reads it, with all its digits."""
     return repr(float(x))
@@ -115,6 +141,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     dump_every = 0
     if scene.run.dump_frames:
         dump_every = max(sample_every, (total_steps // scene.run.dump_frames) // sample_every * sample_every)
+    adaptive = scene.run.timestep_s == "auto" and scene.run.adaptive_timestep
+    every_steps = dipole_every_steps(scene, dv)
 
     use_plugin = plugin_path is not None
     if not use_plugin:
@@ -153,9 +181,9 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
             coeff = "0.0 1.0"  # epsilon 0: no Lennard-Jones part, dipole terms only
             comment = f"LAMMPS {style}, epsilon 0 (dipole terms only), cut-off {rc:g} d"
         style_args = f"{style} {_num(rc)}"
-        if scene.dipole.every_steps > 1:  # multiple time stepping (pair mr/dipole only: Dipole refuses others)
-            style_args += f" every {scene.dipole.every_steps}"
-            comment += f"; evaluated every {scene.dipole.every_steps} steps, reused (forces and virial) in between"
+        if every_steps > 1:  # multiple time stepping (pair mr/dipole only: Dipole refuses others)
+            style_args += f" every {every_steps}"
+            comment += f"; evaluated every {every_steps} steps, reused (forces and virial) in between"
         pairs.append({"name": style, "style_args": style_args, "coeff_args": coeff, "comment": comment})
         pressure_computes.append({"id": "pres_magnetic", "substyle": style})
         contributions.append("magnetic")
@@ -314,8 +342,12 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         "contacts_compute": contact_style if use_plugin else None,
         "contact_local": not use_plugin,
         "magnetic_energy_compute": DIPOLE_STYLES[scene.dipole.style] if scene.has_dipoles else None,
-        "thermo_every": sample_every,
-        "dump_every": dump_every,
+        # With the adaptive step the engine ends every run on a sample (thermo prints there)
+        # and places dump frames itself; the standalone trailer restores the fixed cadence.
+        "thermo_every": 0 if adaptive else sample_every,
+        "dump_every": (DUMP_NEVER if adaptive else dump_every) if dump_every else 0,
+        "standalone_thermo_every": sample_every if adaptive else None,
+        "standalone_dump_every": dump_every if (adaptive and dump_every) else None,
         "dump_file": DUMP_FILE,
     }
     env = _environment()
@@ -336,4 +368,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         plugin_path=context["plugin_path"],
         files=files,
         context=context,
+        adaptive_timestep=adaptive,
+        sample_interval_s=sample_every * ts.dt_s,
+        every_steps=every_steps,
+        dump_every_samples=dump_every // sample_every if dump_every else 0,
     )

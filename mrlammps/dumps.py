@@ -31,6 +31,24 @@ def open_dump(run_dir: str | Path):
         return mda.Universe(str(path), format="LAMMPSDUMP", additional_columns=True)
 
 
+def step_times_s(run_dir: str | Path):
+    """step -> simulated time (s) of a run. With the adaptive time step (mrlammps.stepping)
+    time is not step x dt: every dump frame falls on a sample, whose time the time series
+    records, so this interpolates the run's (step, time_s) samples (exact on them)."""
+    run_dir = Path(run_dir)
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    try:
+        ts = read_timeseries(run_dir)
+        steps, times = ts["step"].to_numpy(dtype=float), ts["time_s"].to_numpy(dtype=float)
+    except (FileNotFoundError, KeyError, ValueError):
+        steps = times = np.zeros(0)
+    if len(steps) >= 2:
+        return lambda step: float(np.interp(float(step), steps, times))
+    dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+    return lambda step: float(step) * dt_s
+
+
 def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     """Per frame: -(sum over atoms of stress/atom) / V, in Pa, i.e. the symmetric pair
     virial W (xx yy zz xy xz yz; xy/xz/yz as LAMMPS tallies them: sum dx Fy, dx Fz, dy Fz)."""
@@ -39,14 +57,14 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
     stress_pa = summary["units"]["stress_Pa"]
-    dt_s = summary["timestep"]["dt_s"]
+    time_of = step_times_s(run_dir)
     u = open_dump(run_dir)
     rows = []
     warnings.filterwarnings("ignore", message="Reader has no dt information")
     for ts in u.trajectory:
         volume = box_volume(ts.dimensions)
         sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]
-        row = {"step": int(ts.data["step"]), "time_s": int(ts.data["step"]) * dt_s}
+        row = {"step": int(ts.data["step"]), "time_s": time_of(int(ts.data["step"]))}
         row.update({f"W_{c}_Pa": -s / volume * stress_pa for c, s in zip(COMPONENTS, sums)})
         rows.append(row)
     return pd.DataFrame(rows)

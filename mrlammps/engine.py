@@ -12,6 +12,7 @@ import contextlib
 import csv
 import math
 import os
+import signal
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +24,7 @@ from mrlammps import stress
 from mrlammps.deck import Deck, DeckError
 from mrlammps.lammps_loader import lammps_module, new_instance
 from mrlammps.model import MU0
+from mrlammps.stepping import TimeStepper
 
 TIMESERIES_FILE = "timeseries.csv"
 LOG_FILE = "log.lammps"
@@ -47,6 +49,7 @@ class RunOutcome:
     error: str | None = None
     rows: list[dict[str, float]] = field(default_factory=list)
     lammps_version: int | None = None  # LAMMPS's numeric version date, e.g. 20250722
+    timestep: dict[str, Any] | None = None  # the schedule that ran (mrlammps.stepping.TimeStepper.describe)
 
 
 @contextlib.contextmanager
@@ -104,6 +107,42 @@ def parallel_limitations(deck: Deck) -> list[str]:
     return out
 
 
+# Spheres per MPI rank below which a second rank does not pay (bench/README.md: N = 2000 on
+# 2 ranks ran 1.8x faster than on one; the halo of the 4 d dipole cut-off grows relative to a
+# rank's domain as it shrinks).
+MIN_PARTICLES_PER_RANK = 1000
+# Environment variables by which MPI launchers (MPICH/Hydra, Open MPI, PMIx, Slurm) mark their ranks.
+_LAUNCHER_VARIABLES = ("PMI_RANK", "PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "SLURM_STEP_NUM_TASKS")
+
+
+def under_mpi_launcher() -> bool:
+    """True when this process was started by an MPI launcher (then it never relaunches)."""
+    return any(v in os.environ for v in _LAUNCHER_VARIABLES)
+
+
+def available_cores() -> int:
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
+
+
+def ranks_that_pay(deck: Deck, cores: int | None = None) -> tuple[int, str]:
+    """How many MPI ranks one simulation of ``deck`` should use on ``cores`` cores, and why:
+    1 when the scene is one-rank only (parallel_limitations) or too small to gain."""
+    cores = available_cores() if cores is None else cores
+    limits = parallel_limitations(deck)
+    if limits:
+        return 1, "one rank: " + "; ".join(limits)
+    n = deck.scene.system.n_particles
+    ranks = max(1, min(cores, n // MIN_PARTICLES_PER_RANK))
+    if ranks == 1:
+        why = (f"one rank: N = {n} is below {2 * MIN_PARTICLES_PER_RANK} spheres, where a second rank pays"
+               if cores > 1 else "one rank: one core available")
+        return 1, why
+    return ranks, f"{ranks} MPI ranks ({cores} cores, N = {n}: at least {MIN_PARTICLES_PER_RANK} spheres per rank)"
+
+
 def check_parallel(deck: Deck, nranks: int) -> None:
     """Refuse, before LAMMPS runs anything, what cannot run on ``nranks`` > 1 ranks."""
     if nranks <= 1:
@@ -136,7 +175,7 @@ class Sampler:
         self.deck = deck
         self.dv = deck.derived
         self.n = deck.scene.system.n_particles
-        self.gdot_dt = float(deck.context["shear_rate"]) * float(deck.context["dt"])  # tilt strain per step
+        self.gdot_red = float(deck.context["shear_rate"])  # reduced shear rate: tilt strain per reduced time
         mod = lammps_module()
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
@@ -160,8 +199,11 @@ class Sampler:
         w_t = stress.pair_sum_tensor(rows[:, 1:4], rows[:, 4:7], volume)
         return w_t, len(rows), float(np.max(1.0 - rows[:, 0])) if len(rows) else 0.0
 
-    def sample(self, lmp) -> dict[str, float]:
+    def sample(self, lmp, time_s: float | None = None, dt_s: float | None = None) -> dict[str, float]:
+        """One row at the current step. ``time_s``: the simulated time (default step x the
+        deck's dt; the adaptive schedule passes its own); ``dt_s``: the last step's dt."""
         scene, dv = self.deck.scene, self.dv
+        dt_s = self.deck.timestep.dt_s if dt_s is None else dt_s
         boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
         lx, ly, lz = (boxhi[k] - boxlo[k] for k in range(3))
         volume = lx * ly * lz
@@ -177,7 +219,8 @@ class Sampler:
                 mu = self.gather(lmp, "mu")
                 # Forces of the last step saw the tilt before fix deform's end-of-step update.
                 # (At step 0 the forces come from setup, with the current tilt.)
-                xz_forces = xz - self.gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
+                gdot_dt = self.gdot_red * dt_s / dv.time_unit  # tilt strain of the last step
+                xz_forces = xz - gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
                 tensors["magnetic"] = stress.native_dipole_tensor(
                     scene.dipole.style, x - np.asarray(boxlo), mu, (lx, ly, lz, xy, xz_forces, yz),
                     scene.dipole.cutoff_d, volume,
@@ -192,7 +235,7 @@ class Sampler:
             tensors["tangential"] = w_t
 
         to_pa = dv.stress_unit
-        time_s = step * self.deck.timestep.dt_s
+        time_s = step * self.deck.timestep.dt_s if time_s is None else time_s
         row: dict[str, float] = {
             "step": step,
             "time_s": time_s,
@@ -310,6 +353,8 @@ def run_deck(
         lmp.close()
         raise
     status, error, steps_done = "completed", None, 0
+    stepper = None
+    stop = _StopRequest()
     try:
         with _working_directory(run_dir), open(TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
@@ -323,33 +368,32 @@ def run_deck(
                         "Lower system.volume_fraction or system.n_particles.",
                     )
                 sampler = Sampler(deck)
+                stepper = TimeStepper(deck)
+                if nranks > 1:
+                    lmp.commands_string(deck.stop_agreement_commands())
                 induction = _start_induction(deck, lmp)
                 lmp.command("run 0 post no")
-                row = sampler.sample(lmp)
+                row = sampler.sample(lmp, 0.0, stepper.dt_s)
                 writer.writerow(row)
                 rows.append(row)
-                # Chunks end at every sample and, with mutual induction, every moment refresh.
-                every = [deck.sample_every] + ([induction.every] if induction else [])
-                while steps_done < deck.total_steps:
-                    if induction and steps_done > 0 and steps_done % induction.every == 0:
-                        _refresh_induction(induction, lmp, steps_done)  # after the sample of this step
-                    boundary = min((steps_done // k + 1) * k for k in every)
-                    chunk = min(boundary, deck.total_steps) - steps_done
-                    try:
-                        lmp.command(f"run {chunk} post no")
-                    except KeyboardInterrupt:
+                stepper.observe(row)
+                while not stepper.done:
+                    interval = stepper.next_interval()
+                    if stepper.adaptive:
+                        lmp.command(deck.timestep_command(interval.dt_s))
+                        if interval.dump:
+                            lmp.command(deck.dump_at_command(steps_done + interval.n_steps))
+                    steps_done, status = _run_interval(lmp, deck, induction, steps_done, interval.n_steps)
+                    if _stop_agreed(lmp, deck, nranks, status == "interrupted" or stop.requested):
                         status = "interrupted"
-                    except Exception as exc:  # LAMMPS errors arrive as plain exceptions
-                        what, advice = _explain_lammps_error(str(exc), deck)
-                        raise SimulationFailed(what, advice, steps_done) from None
-                    steps_done = int(lmp.get_thermo("step"))
-                    at_sample = steps_done % deck.sample_every == 0 or steps_done >= deck.total_steps
-                    if not at_sample and status != "interrupted":
-                        continue
-                    row = sampler.sample(lmp)
+                    stepper.advance(interval, steps_done - stepper.steps_done)
+                    if interval.dump:
+                        lmp.command(deck.dump_at_command(None))
+                    row = sampler.sample(lmp, stepper.time_s, interval.dt_s)
                     writer.writerow(row)
                     fh.flush()
                     rows.append(row)
+                    stepper.observe(row)
                     _check_health(lmp, row, deck, n, sampler)
                     if on_sample:
                         on_sample(row, steps_done)
@@ -360,10 +404,65 @@ def run_deck(
             except SimulationFailed as exc:
                 status, error = "failed", str(exc)
     finally:
+        stop.restore()
         with contextlib.suppress(Exception):
             lmp.close()
     return RunOutcome(status=status, steps_done=steps_done, wall_s=time.perf_counter() - start, error=error,
-                      rows=rows, lammps_version=version)
+                      rows=rows, lammps_version=version,
+                      timestep=stepper.describe() if stepper is not None else None)
+
+
+class _StopRequest:
+    """Ctrl-C (SIGINT) during a run only sets a flag: the run stops at the next sample, writes
+    its summary, and a second Ctrl-C does not tear it down half-way. On several MPI ranks the
+    ranks agree on the stop at the same sample (_stop_agreed). Signal handlers exist only in
+    the main thread (a Dask worker thread keeps Python's default: KeyboardInterrupt)."""
+
+    def __init__(self) -> None:
+        self.requested = False
+        self._previous = None
+        try:
+            self._previous = signal.signal(signal.SIGINT, self._handle)
+        except ValueError:  # not the main thread
+            self._previous = None
+
+    def _handle(self, signum, frame) -> None:  # noqa: ARG002
+        self.requested = True
+
+    def restore(self) -> None:
+        if self._previous is not None:
+            signal.signal(signal.SIGINT, self._previous)
+            self._previous = None
+
+
+def _stop_agreed(lmp, deck: Deck, nranks: int, stop_here: bool) -> bool:
+    """Whether the run stops at this sample: this rank's wish, or on several ranks any rank's
+    (collective: every rank calls it at every sample)."""
+    if nranks <= 1:
+        return stop_here
+    lmp.command(deck.stop_flag_command(stop_here))
+    mod = lammps_module()
+    return float(lmp.numpy.extract_compute("mr_stop", mod.LMP_STYLE_GLOBAL, mod.LMP_TYPE_SCALAR)) > 0.5
+
+
+def _run_interval(lmp, deck: Deck, induction, steps_done: int, n_steps: int) -> tuple[int, str]:
+    """Run one sample interval of ``n_steps``, in chunks that end on every moment refresh of
+    mutual induction (refreshed after the sample of the step it falls on). Returns the step
+    reached and "completed" or "interrupted" (Ctrl-C: the current chunk is finished)."""
+    target = steps_done + n_steps
+    while steps_done < target:
+        if induction and steps_done > 0 and steps_done % induction.every == 0:
+            _refresh_induction(induction, lmp, steps_done)
+        boundary = min(target, (steps_done // induction.every + 1) * induction.every) if induction else target
+        try:
+            lmp.command(f"run {boundary - steps_done} post no")
+        except KeyboardInterrupt:
+            return int(lmp.get_thermo("step")), "interrupted"
+        except Exception as exc:  # LAMMPS errors arrive as plain exceptions
+            what, advice = _explain_lammps_error(str(exc), deck)
+            raise SimulationFailed(what, advice, steps_done) from None
+        steps_done = int(lmp.get_thermo("step"))
+    return steps_done, "completed"
 
 
 def describe_environment() -> dict[str, Any]:

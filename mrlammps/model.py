@@ -28,6 +28,21 @@ DIPOLAR_STEP_FRACTION = 0.01
 # ... and the box must tilt by a small strain per step.
 STRAIN_PER_STEP_MAX = 1e-3
 
+# Adaptive step (run.adaptive_timestep): the contact bound is taken from the largest overlap
+# actually reached so far, with the force it implies multiplied by FORCE_MARGIN (a margin for
+# growth within one sample interval: x2 in force is x1.59 in overlap, x1.26 in stiffness), and
+# never below MIN_FORCE_FACTOR force units (2 F0 is a head-to-tail pair at contact, reached as
+# soon as chains form). dt may grow by at most DT_GROWTH per sample interval.
+FORCE_MARGIN = 2.0
+MIN_FORCE_FACTOR = 2.0
+DT_GROWTH = 1.5
+# Multiple time stepping chosen from the scene (dipole.every_steps = "auto"): K dipole-free
+# steps must stay within the dipolar-motion bound, i.e. K * dt <= DIPOLAR_STEP_FRACTION d xi / F0
+# (a sphere under F0 moves at most 0.01 d between two evaluations). bench/README.md measured
+# K = 8 within 0.1 % of K = 1 on the plate stress; larger K gains little (the dipole pair is
+# then no longer the dominant cost).
+AUTO_EVERY_STEPS = 8
+
 
 def crowding_factor(phi: float) -> float:
     """c_h of MODEL.md section 2 (Re term neglected)."""
@@ -143,6 +158,29 @@ def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]
     if scene.shear.rate_per_s > 0:
         bounds["shear strain per step"] = STRAIN_PER_STEP_MAX / scene.shear.rate_per_s
     return bounds
+
+
+def contact_bound_from_overlap(dv: Derived, max_overlap_d: float) -> float:
+    """Stability bound (s) of the contact springs given the largest overlap reached (in d):
+    the Hertz stiffness at FORCE_MARGIN x the force of that overlap (at least MIN_FORCE_FACTOR
+    force units), times CONTACT_SAFETY. Same law as the a-priori bound of timestep_bounds."""
+    f_reached = dv.k_hertz * (max(max_overlap_d, 0.0) * dv.d) ** 1.5
+    f_est = FORCE_MARGIN * max(f_reached, MIN_FORCE_FACTOR * dv.force_unit)
+    k_eff = 1.5 * dv.k_hertz ** (2 / 3) * f_est ** (1 / 3)
+    return CONTACT_SAFETY * dv.drag / k_eff
+
+
+def dipole_every_steps(scene: Scene, dv: Derived | None = None) -> int:
+    """K of pair mr/dipole (dipole.every_steps): the scene's number, or for "auto"
+    AUTO_EVERY_STEPS where the dipolar-motion bound allows K steps of the contact bound."""
+    k = scene.dipole.every_steps
+    if k != "auto":
+        return int(k)
+    if not scene.has_dipoles or scene.dipole.style != "point":
+        return 1
+    bounds = timestep_bounds(scene, dv)
+    room = bounds["dipolar motion"] / min(bounds["contact stiffness"], bounds.get("shear strain per step", math.inf))
+    return max(1, min(AUTO_EVERY_STEPS, int(room)))
 
 
 def choose_timestep(scene: Scene, dv: Derived | None = None) -> TimestepChoice:

@@ -175,17 +175,23 @@ class Dipole(_Section):
         "sf: LAMMPS lj/sf/dipole/sf (shifted force, smooth at the cut-off, no c_m)",
     )
     cutoff_d: float = Field(4.0, ge=1.5, le=20.0, description="dipole cut-off, in units of d")
-    every_steps: int = Field(
-        1,
-        ge=1,
-        le=100,
+    every_steps: int | Literal["auto"] = Field(
+        "auto",
         description="multiple time stepping: evaluate the dipole forces every K steps and reuse "
-        "them (with their virial) in between; point style only (1: every step)",
+        'them (with their virial) in between; point style only (1: every step; "auto": '
+        "K = 8 for the point style where the dipolar-motion bound allows it, else 1)",
     )
+
+    @field_validator("every_steps")
+    @classmethod
+    def _every_steps_range(cls, v: int | str) -> int | str:
+        if v != "auto" and not (1 <= int(v) <= 100):
+            raise ValueError(f'must be "auto" or an integer in [1, 100], got {v!r}')
+        return v
 
     @model_validator(mode="after")
     def _every_steps_point_only(self) -> "Dipole":
-        if self.every_steps != 1 and self.style != "point":
+        if self.every_steps not in (1, "auto") and self.style != "point":
             raise ValueError(
                 f"dipole.every_steps = {self.every_steps} (multiple time stepping) needs the package "
                 f"pair mr/dipole, dipole.style = 'point'; the native LAMMPS style {self.style!r} "
@@ -212,6 +218,12 @@ class Run(_Section):
     )
     timestep_s: float | Literal["auto"] = Field(
         "auto", description='time step in s, or "auto" (stability bound x safety factor)'
+    )
+    adaptive_timestep: bool = Field(
+        True,
+        description='with timestep_s = "auto": adapt dt between samples to the stiffest contact '
+        "actually reached (samples stay at fixed intervals of simulated time); false: the fixed "
+        "a-priori bound for the whole run",
     )
     sample_every_steps: int | None = Field(
         None, ge=1, le=10**7, description="steps between stress samples (default: ~400 samples per run)"

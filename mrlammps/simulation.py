@@ -79,19 +79,22 @@ class _Progress:
         if enabled:
             from tqdm import tqdm  # noqa: PLC0415
 
+            # In simulated milliseconds: with the adaptive step the number of steps is not known ahead.
             self.bar = tqdm(
-                total=deck.total_steps, unit="step", desc=deck.scene.name, file=sys.stderr,
+                total=round(deck.scene.run.time_s * 1e3, 9), unit="ms", desc=deck.scene.name, file=sys.stderr,
                 dynamic_ncols=True, smoothing=0.1, mininterval=0.5 if sys.stderr.isatty() else 10.0,
+                bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} ms simulated [{elapsed}<{remaining}{postfix}]",
             )
-        self.last = 0
+        self.last = 0.0
 
     def __call__(self, row: dict[str, float], steps: int) -> None:
         if self.bar is None:
             return
-        self.bar.update(steps - self.last)
-        self.last = steps
+        now_ms = row["time_s"] * 1e3
+        self.bar.update(now_ms - self.last)
+        self.last = now_ms
         self.bar.set_postfix_str(
-            f"t={row['time_s'] * 1e3:.2f} ms tau={row['tau_plate_total_Pa']:.3g} Pa z={row['contact_number']:.2f}"
+            f"step {steps}, tau_plate {row['tau_plate_total_Pa']:.3g} Pa, contacts/sphere {row['contact_number']:.2f}"
         )
 
     def close(self) -> None:
@@ -156,10 +159,13 @@ def run_scene(
         "steady_state": stats if reached > scene.average_from else {},
         "notes": _notes(scene, deck, plugin_note, reached),
         "timestep": {
-            "dt_s": deck.timestep.dt_s,
+            "dt_s": deck.timestep.dt_s,  # the first (a-priori) step; the standalone deck's step
             "chosen": "auto" if scene.run.timestep_s == "auto" else "user",
             "limited_by": deck.timestep.limited_by,
             "bounds_s": deck.timestep.bounds_s,
+            "dipole_every_steps": deck.every_steps,
+            "sample_interval_s": deck.sample_interval_s,
+            **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
         "units": {
             "length_m": deck.derived.length_unit,
@@ -245,7 +251,10 @@ def report(result: RunResult) -> str:
     prov = s["provenance"]
     lines.append(
         f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), "
-        f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})"
+        + (f"dt adapted {s['timestep']['dt_min_s']:.3g}-{s['timestep']['dt_max_s']:.3g} s (first {s['timestep']['dt_s']:.3g} s, "
+           f"{s['timestep']['limited_by']})" if s["timestep"].get("policy") == "adaptive" and "dt_min_s" in s["timestep"]
+           else f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})")
+        + (f", dipoles every {s['timestep']['dipole_every_steps']} steps" if s["timestep"].get("dipole_every_steps", 1) > 1 else "")
     )
     for note in s["notes"]:
         lines.append(f"note: {note}")

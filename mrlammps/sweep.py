@@ -213,15 +213,23 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
             return {"status": "failed", "reused": False, "error": summary["error"]}
 
 
+def mpirun_path() -> Path:
+    """The mpirun of the mpich wheel beside this Python, else the one on PATH."""
+    import sys  # noqa: PLC0415
+
+    mpirun = Path(sys.executable).parent / "mpirun"
+    if not mpirun.exists():
+        mpirun = Path(shutil.which("mpirun") or "mpirun")
+    return mpirun
+
+
 def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
     from mrlammps.tomlio import dumps_toml  # noqa: PLC0415
 
-    mpirun = Path(sys.executable).parent / "mpirun"
-    if not mpirun.exists():
-        mpirun = Path(shutil.which("mpirun") or "mpirun")
+    mpirun = mpirun_path()
     scene_file = run_dir / "scene.input.toml"
     scene_file.write_text(dumps_toml(scene.resolved()))
     cmd = [str(mpirun), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run", str(scene_file),
@@ -338,12 +346,39 @@ class _DaskExecutor:
         self.client.close()
 
 
+def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None,
+                    scheduler: str | None) -> tuple[int, dict[str, int]]:
+    """Simulations at a time and MPI ranks per simulation. Given ranks: every run on that many,
+    jobs = cores / ranks. Otherwise (auto): one rank each while there are at least as many
+    runs as cores (side by side is the better use, bench/README.md); with fewer runs than
+    cores, each run gets the ranks that pay on its share of the cores (engine.ranks_that_pay)."""
+    from mrlammps.engine import available_cores, ranks_that_pay  # noqa: PLC0415
+
+    cores = available_cores()
+    if ranks is not None or scheduler:
+        r = ranks or 1
+        return jobs or max(1, cores // r), {s.key: r for s in todo}
+    share = max(1, cores // max(1, len(todo)))
+    rank_of = {s.key: 1 for s in todo}
+    if share > 1:
+        from mrlammps.deck import build_deck  # noqa: PLC0415
+        from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
+
+        plugin_path, _ = resolve_plugin()
+        for s in todo:
+            try:
+                rank_of[s.key] = ranks_that_pay(build_deck(scene_from_dict(s.scene_data), plugin_path), share)[0]
+            except Exception:  # noqa: BLE001  - a run that cannot build its deck fails in its worker
+                rank_of[s.key] = 1
+    return jobs or max(1, min(len(todo) or 1, cores)), rank_of
+
+
 def run_sweep(
     matrix_path: str | Path | Matrix,
     sweep_dir: str | Path,
     *,
     jobs: int | None = None,
-    ranks: int = 1,
+    ranks: int | None = None,
     scheduler: str | None = None,
     retry_failed: bool = False,
     dry_run: bool = False,
@@ -378,13 +413,14 @@ def run_sweep(
         from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
 
         resolve_plugin()
-    if ranks < 1:
+    if ranks is not None and ranks < 1:
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
-    default_jobs = max(1, (os.cpu_count() or 1) // ranks)
-    executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs or default_jobs)
+    jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler)
+    executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs)
     bar = _SweepProgress(len(specs), done_before, progress)
     try:
-        futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed, ranks): s
+        futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed,
+                                   rank_of[s.key]): s
                    for s in todo}
         running = {s.key: s for s in todo}  # submitted, not finished (queued or running)
         bar.update(running)
