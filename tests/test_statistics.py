@@ -1,0 +1,123 @@
+"""The uncertainty of a correlated mean, checked against AR(1) series whose true mean,
+integrated autocorrelation time and standard error are known in closed form."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from mrlammps.statistics import detect_steady_start, drift_test, paired_difference, steady_mean
+
+
+def ar1(rng, phi: float, n: int, reps: int) -> np.ndarray:
+    """Stationary AR(1) with unit variance and zero mean: x_t = phi x_{t-1} + sqrt(1-phi^2) e_t."""
+    e = rng.standard_normal((reps, n))
+    e[:, 0] /= math.sqrt(1 - phi**2)  # start in the stationary distribution
+    return lfilter([math.sqrt(1 - phi**2)], [1, -phi], e, axis=1)
+
+
+def true_sem(phi: float, n: int) -> float:
+    return math.sqrt((1 + phi) / (1 - phi) / n)
+
+
+@pytest.mark.parametrize("phi,n", [(0.9, 200), (0.9, 400), (0.95, 200), (0.95, 400), (0.98, 300), (0.98, 400)])
+def test_interval_covers_the_true_mean_on_short_correlated_series(phi, n):
+    # 3-20 independent samples per series: the regime of real runs, where the old
+    # blocked error covered 62-80 %.
+    rng = np.random.default_rng(12)
+    series = ar1(rng, phi, n, 400)
+    results = [steady_mean(x) for x in series]
+    covered = np.mean([abs(r.mean) <= r.ci95_halfwidth for r in results])
+    assert covered >= 0.90, f"95 % interval covered the true mean in {covered:.1%} of series"
+    # and n_eff is in the right range on average (true n (1-phi)/(1+phi))
+    assert np.median([r.n_eff for r in results]) < 2.5 * n * (1 - phi) / (1 + phi)
+
+
+def test_interval_not_needlessly_wide_on_long_weakly_correlated_series():
+    phi, n = 0.5, 2000
+    rng = np.random.default_rng(5)
+    results = [steady_mean(x) for x in ar1(rng, phi, n, 300)]
+    ratio = np.mean([r.sem for r in results]) / true_sem(phi, n)
+    assert 0.92 < ratio < 1.08
+    width = np.mean([r.ci95_halfwidth for r in results]) / (1.96 * true_sem(phi, n))
+    assert width < 1.08
+    assert all(r.trustworthy for r in results)
+    # tau_int = (1 + phi)/(1 - phi) = 3 samples
+    assert np.median([r.tau_int for r in results]) == pytest.approx(3.0, rel=0.1)
+
+
+def test_long_series_recovers_the_analytic_autocorrelation_time():
+    rng = np.random.default_rng(7)
+    r = steady_mean(ar1(rng, 0.9, 100_000, 1)[0])
+    assert r.tau_int == pytest.approx(19.0, rel=0.1)
+    assert r.sem == pytest.approx(true_sem(0.9, 100_000), rel=0.1)
+    assert r.n == 100_000 and r.n_eff == pytest.approx(100_000 / r.tau_int)
+
+
+def test_white_noise_has_every_sample_independent():
+    rng = np.random.default_rng(3)
+    x = 3.0 + 0.5 * rng.standard_normal(4000)
+    r = steady_mean(x)
+    assert r.tau_int == pytest.approx(1.0, abs=0.2)
+    assert r.sem == pytest.approx(0.5 / math.sqrt(4000), rel=0.15)
+    assert r.mean == pytest.approx(3.0, abs=4 * r.sem)
+    assert r.trustworthy and r.reason is None
+
+
+def test_few_independent_samples_are_flagged():
+    rng = np.random.default_rng(4)
+    r = steady_mean(ar1(rng, 0.98, 200, 1)[0])
+    assert not r.trustworthy
+    assert "independent samples" in r.reason or "decorrelate" in r.reason
+    assert r.ci95_halfwidth > 2 * r.sem  # Student t on few degrees of freedom
+
+
+def test_degenerate_series():
+    const = steady_mean(np.full(50, 2.5))
+    assert const.mean == 2.5 and const.sem == 0.0 and const.ci95_halfwidth == 0.0
+    short = steady_mean([1.0, 2.0])
+    assert math.isnan(short.sem) and not short.trustworthy and "2 samples" in short.reason
+    with_nan = steady_mean([1.0, np.nan, 1.0, 1.0, 1.0])
+    assert with_nan.n == 4 and with_nan.mean == 1.0
+
+
+def test_paired_difference_cancels_the_shared_fluctuation():
+    # Two runs from the same initial configuration: a large shared slow fluctuation plus
+    # a small independent part; the true difference of the means is 0.3.
+    rng = np.random.default_rng(9)
+    reps, n = 300, 400
+    shared = 5.0 * ar1(rng, 0.98, n, reps)
+    a = shared + 0.3 + 0.2 * ar1(rng, 0.8, n, reps)
+    b = shared + 0.2 * ar1(rng, 0.8, n, reps)
+    paired = [paired_difference(x, y) for x, y in zip(a, b)]
+    covered = np.mean([abs(p.mean - 0.3) <= p.ci95_halfwidth for p in paired])
+    assert covered >= 0.90
+    # the combined independent errors are many times larger (they count the shared part twice)
+    unpaired = np.median([math.hypot(steady_mean(x).sem, steady_mean(y).sem) for x, y in zip(a, b)])
+    assert np.median([p.sem for p in paired]) < unpaired / 5
+    with pytest.raises(ValueError, match="different lengths"):
+        paired_difference(np.zeros(10), np.zeros(11))
+
+
+def test_detect_steady_start_skips_a_transient():
+    rng = np.random.default_rng(11)
+    n = 400
+    transient = 6.0 * np.exp(-np.arange(n) / 30.0)  # decays to 0.03 sigma by sample 200
+    starts = [detect_steady_start(x + transient) for x in ar1(rng, 0.9, n, 40)]
+    assert 30 <= np.median(starts) <= 200
+    flat = [detect_steady_start(x) for x in ar1(rng, 0.9, n, 40)]
+    assert np.median(flat) < np.median(starts)
+
+
+def test_drift_test_flags_a_rising_window_and_passes_a_stationary_one():
+    rng = np.random.default_rng(13)
+    n = 300
+    x = ar1(rng, 0.9, n, 1)[0]
+    times = np.linspace(0.01, 0.02, n)  # seconds: the rise is per window, not per unit time
+    rising = drift_test(x + np.linspace(0.0, 6.0, n), times)
+    assert not rising.stationary
+    assert rising.trend_per_window == pytest.approx(6.0, abs=3 * rising.trend_sem)
+    false_alarms = np.mean([not drift_test(y).stationary for y in ar1(rng, 0.5, 1000, 200)])
+    assert false_alarms < 0.10
+    assert drift_test(np.full(20, 1.0)).stationary
