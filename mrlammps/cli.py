@@ -151,11 +151,31 @@ def _results_text(table) -> str:
 
     axes = [c for c in table.columns if "." in c]
     shown = axes + ["status"]
-    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "contact_number", "wall_s"):
+    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "tau_plate_total_Pa_ci95_halfwidth",
+                "tau_plate_total_Pa_n_eff", "tau_plate_total_Pa_stationary", "contact_number", "wall_s"):
         if col in table.columns:
             shown.append(col)
     with pd.option_context("display.width", 200, "display.max_rows", 500, "display.float_format", "{:.4g}".format):
-        return table[shown].to_string(index=False)
+        text = table[shown].to_string(index=False)
+    return "\n".join([text, *_results_warnings(table)])
+
+
+def _results_warnings(table) -> list[str]:
+    """Loud lines for runs whose headline window drifts or holds < 10 independent samples."""
+    lines = []
+    done = table[table["status"] == "completed"] if "status" in table else table
+    col = "tau_plate_total_Pa"
+    if f"{col}_stationary" in done:
+        drifting = done[done[f"{col}_stationary"] == False]  # noqa: E712  (NaN: not measured)
+        if len(drifting):
+            lines.append(f"WARNING: {len(drifting)} run(s) not stationary over the averaging window "
+                         f"({col} drifts; the mean is not a steady-state value): {', '.join(drifting['key'])}")
+    if f"{col}_n_eff" in done:
+        few = done[done[f"{col}_n_eff"] < 10]
+        if len(few):
+            lines.append(f"WARNING: {len(few)} run(s) with fewer than 10 independent samples of {col} "
+                         f"(error bars themselves uncertain): {', '.join(few['key'])}")
+    return lines
 
 
 def cmd_results(args) -> int:

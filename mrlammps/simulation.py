@@ -20,7 +20,7 @@ import pandas as pd
 from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck import DUMP_FILE, Deck, DeckError, build_deck
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
-from mrlammps.results import format_table, headline, steady_state
+from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
 from mrlammps.tomlio import dumps_toml
 
@@ -154,7 +154,8 @@ def run_scene(
         "headline": headline(stats) if reached >= scene.average_from else {},
         "averaging_window_s": [scene.average_from, reached],
         "steady_state": stats if reached > scene.average_from else {},
-        "notes": _notes(scene, deck, plugin_note, reached),
+        "notes": _notes(scene, deck, plugin_note, reached)
+        + (warnings_for(stats, [HEADLINE]) if reached > scene.average_from else []),
         "timestep": {
             "dt_s": deck.timestep.dt_s,
             "chosen": "auto" if scene.run.timestep_s == "auto" else "user",
@@ -237,16 +238,26 @@ def report(result: RunResult) -> str:
         lines.append(f"  {s['error']}")
     if s["steady_state"]:
         lo, hi = s["averaging_window_s"]
-        lines.append(f"steady state over {lo * 1e3:.3g}-{hi * 1e3:.3g} ms (mean ± blocked standard error):")
+        lines.append(f"steady state over {lo * 1e3:.3g}-{hi * 1e3:.3g} ms (mean ± standard error from the "
+                     "integrated autocorrelation time):")
         lines.append(format_table(s["steady_state"], s["contributions"]))
         h = s["headline"]
         if h:
-            lines.append(f"headline shear stress tau_plate = {h['tau_plate_Pa']:.4g} ± {h['tau_plate_sem_Pa']:.2g} Pa")
+            extra = ""
+            if h.get("tau_plate_ci95_halfwidth_Pa") is not None:
+                extra = (f" (95 % interval ± {h['tau_plate_ci95_halfwidth_Pa']:.2g} Pa, "
+                         f"{h['n_eff']:.1f} independent samples"
+                         + ("" if h.get("stationary", True) else ", NOT STATIONARY") + ")")
+            lines.append(f"headline shear stress tau_plate = {h['tau_plate_Pa']:.4g} ± {h['tau_plate_sem_Pa']:.2g} Pa"
+                         + extra)
     prov = s["provenance"]
     lines.append(
         f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), "
         f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})"
     )
+    table_warnings = set(warnings_for(s["steady_state"], [HEADLINE])) if s["steady_state"] else set()
     for note in s["notes"]:
+        if note in table_warnings:
+            continue  # already printed under the table
         lines.append(f"note: {note}")
     return "\n".join(lines)

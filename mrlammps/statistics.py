@@ -163,7 +163,7 @@ def steady_mean(values) -> SteadyMean:
     mean = float(x.mean())
     est = _variance_of_mean(x)
     if est.sigma2 == 0:  # a constant series: exact
-        return SteadyMean(mean, 0.0, 0.0, float(n), 1.0, n, float(n - 1), n >= MIN_N_EFF,
+        return SteadyMean(mean, 0.0, 0.0, float(n), 1.0, n, float(n - 1), bool(n >= MIN_N_EFF),
                           None if n >= MIN_N_EFF else f"only {n} samples")
     if not est.resolved:
         sem = float(np.std(x, ddof=1))
@@ -171,11 +171,11 @@ def steady_mean(values) -> SteadyMean:
                           "the series does not decorrelate within the window (n_eff ~ 1): "
                           "sem is the series' standard deviation, the interval is unbounded")
     sem = math.sqrt(est.var_mean)
-    n_eff = est.sigma2 / est.var_mean if est.var_mean > 0 else float(n)
+    n_eff = float(est.sigma2 / est.var_mean) if est.var_mean > 0 else float(n)
     n_eff = min(n_eff, float(n)) if n_eff > 0 else 1.0
     dof = min(n_eff - 1.0, n / (2 * est.window + 1))
     half = float(_st.t.ppf(0.975, dof) * sem) if dof > 0 else math.inf
-    ok = n_eff >= MIN_N_EFF
+    ok = bool(n_eff >= MIN_N_EFF)
     reason = None if ok else f"only {n_eff:.1f} independent samples in the window (< {MIN_N_EFF:g})"
     return SteadyMean(mean, sem, half, float(n_eff), n / n_eff, n, float(dof), ok, reason)
 
@@ -238,7 +238,7 @@ def drift_test(values, times=None) -> DriftTest:
     span = float(t.max() - t.min())
     rise = slope * span
     if est.sigma2 == 0:
-        return DriftTest(rise, 0.0, math.inf if rise else 0.0, rise == 0)
+        return DriftTest(rise, 0.0, math.inf if rise else 0.0, bool(rise == 0))
     if not est.resolved:  # residuals never decorrelate: a trend cannot be told from noise
         tau, dof = float(n), 1.0
     else:

@@ -42,6 +42,8 @@ from mrlammps import PHYSICS_VERSION
 from mrlammps.scene import DEFAULT_SCENE, SceneError, apply_overrides, read_scene_dict, scene_from_dict
 
 MANIFEST = "sweep.json"
+# Per observable, beside its mean and `_sem`, the results table holds these (see results.steady_state).
+STAT_COLUMNS = ("ci95_halfwidth", "n_eff", "stationary", "drift_per_window", "steady_start_s")
 RESULTS = "results"
 RUNS = "runs"
 LOCK = ".lock"
@@ -274,6 +276,9 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
             for name, stat in (s.get("steady_state") or {}).items():
                 row[name] = stat["mean"]
                 row[f"{name}_sem"] = stat["sem"]
+                for extra in STAT_COLUMNS:  # absent in summaries written before these statistics
+                    if extra in stat:
+                        row[f"{name}_{extra}"] = stat[extra]
             for name, value in ((s.get("structure") or {}).get("steady_state") or {}).items():
                 if isinstance(value, (int, float)) and name not in ("step", "time_s"):
                     row[f"structure_{name}"] = value

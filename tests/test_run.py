@@ -7,7 +7,7 @@ import pytest
 
 from mrlammps.cli import main
 from mrlammps.dumps import open_dump, per_atom_stress_totals
-from mrlammps.results import blocked_standard_error, read_timeseries
+from mrlammps.results import format_table, read_timeseries, steady_state
 from mrlammps.scene import load_scene
 from mrlammps.simulation import run_scene
 
@@ -36,6 +36,7 @@ def test_run_directory_holds_every_promised_file(small_run):
         for c in summary["contributions"] + ["total"]:
             entry = ss[f"tau_{kind}_{c}_Pa"]
             assert np.isfinite(entry["mean"]) and entry["sem"] >= 0
+            assert {"ci95_halfwidth", "n_eff", "stationary", "drift_per_window", "steady_start_s"} <= set(entry)
     # The total is the sum of its parts.
     parts = sum(ss[f"tau_plate_{c}_Pa"]["mean"] for c in summary["contributions"])
     assert parts == pytest.approx(ss["tau_plate_total_Pa"]["mean"], rel=1e-9)
@@ -74,13 +75,32 @@ def test_dump_is_readable_by_mdanalysis_with_the_sheared_box(small_run):
     assert ts.dimensions[4] != pytest.approx(90.0)
 
 
-def test_blocked_standard_error_exceeds_naive_for_correlated_data():
-    rng = np.random.default_rng(1)
-    x = np.repeat(rng.normal(size=64), 16)  # correlation length 16 samples
-    sem, _ = blocked_standard_error(x)
-    naive = x.std(ddof=1) / np.sqrt(len(x))
-    assert sem > 2.5 * naive
-    assert sem == pytest.approx(1 / np.sqrt(64), rel=0.4)
+def test_steady_state_reports_uncertainty_and_flags_a_drifting_window():
+    """A constructed time series: one column stationary, one still rising through the window."""
+    import pandas as pd
+    from scipy.signal import lfilter
+
+    rng = np.random.default_rng(3)
+    n = 400
+    noise = lfilter([np.sqrt(1 - 0.9**2)], [1, -0.9], rng.standard_normal(n))  # tau_int = 19 samples
+    t = np.linspace(0.0, 0.004, n)
+    frame = pd.DataFrame({"step": np.arange(n), "time_s": t, "strain": t,
+                          "tau_plate_total_Pa": 100.0 + 3.0 * noise,
+                          "tau_plate_magnetic_Pa": 40.0 + 30.0 * t / t[-1] + 3.0 * noise})
+    ss = steady_state(frame, 0.002)
+    flat, rising = ss["tau_plate_total_Pa"], ss["tau_plate_magnetic_Pa"]
+    assert flat["n_samples"] == (t >= 0.002).sum()
+    assert flat["mean"] == pytest.approx(100.0, abs=3 * flat["sem"])
+    # true sem of the window mean: 3 sqrt(19 / 200) = 0.92 Pa; the naive one is 0.21 Pa
+    assert 0.5 < flat["sem"] < 1.6
+    assert flat["ci95_halfwidth"] > 1.96 * flat["sem"]
+    assert flat["stationary"] and 5 < flat["n_eff"] < 25 and type(flat["stationary"]) is bool
+    assert not rising["stationary"]
+    assert rising["drift_per_window"] == pytest.approx(15.0, abs=3 * rising["drift_sem"] + 1)
+    table = format_table(ss, ["magnetic"])
+    assert "WARNING: tau_plate_total_Pa is not stationary" not in table
+    stats_only_rising = {"tau_plate_total_Pa": rising}
+    assert "WARNING: tau_plate_total_Pa is not stationary" in format_table(stats_only_rising, [])
 
 
 def test_blow_up_stops_with_a_diagnostic_and_keeps_the_data(tmp_path):
