@@ -187,7 +187,7 @@ def cmd_results(args) -> int:
     if optima.exists():
         import pandas as pd  # noqa: PLC0415
 
-        print("\noptimal friction coefficient per group (16-84 % bootstrap range):")
+        print("\noptimal friction coefficient per group (significance in `verdict`; 16-84 % bootstrap range):")
         print(pd.read_csv(optima).to_string(index=False))
     return 0
 

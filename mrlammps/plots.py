@@ -29,9 +29,11 @@ def _save(fig, out_png: str | Path) -> Path:
 def plot_sweep(
     table: pd.DataFrame, x: str, out_png: str | Path, *, group: str | None = None, y: str = "tau_plate_total_Pa"
 ) -> Path:
-    """y (with its standard error) against axis x, one line per value of ``group``;
-    replicate seeds are averaged."""
-    import numpy as np  # noqa: PLC0415
+    """y (with its standard error) against axis x, one line per value of ``group``.
+    Replicate seeds are averaged: the wide-capped bar is the between-seed standard error
+    of that average, the thick capless bar beside it the within-run error (one seed: only
+    the within-run error)."""
+    from mrlammps.sweep import replicate_means  # noqa: PLC0415
 
     for col in [x, y] + ([group] if group else []):
         if col not in table.columns:
@@ -41,19 +43,23 @@ def plot_sweep(
     fig, ax = plt.subplots(figsize=(6, 4.2))
     groups = done.groupby(group) if group else [(None, done)]
     has_sem = f"{y}_sem" in done.columns  # structure_* columns come without error bars
-    for value, g in groups:
-        if has_sem:
-            agg = g.groupby(x).agg(mean=(y, "mean"), sem=(f"{y}_sem", lambda s: float(np.sqrt((s**2).sum())) / len(s)))
-        else:
-            agg = g.groupby(x).agg(mean=(y, "mean"), sem=(y, "sem"))  # spread over replicates, if any
+    seeds = False
+    for k, (value, g) in enumerate(groups):
+        agg = replicate_means(g, [x], y).sort_values(x)
+        seeds = seeds or bool((agg["n_seeds"] >= 2).any())
+        between = agg["between_seed_sem"].where(agg["n_seeds"] >= 2, agg["within_run_sem"] if has_sem else 0.0)
         label = f"{group} = {value}" if group else None
-        ax.errorbar(agg.index, agg["mean"], yerr=agg["sem"], marker="o", capsize=3, label=label)
+        ax.errorbar(agg[x], agg["mean"], yerr=between, marker="o", capsize=4, color=f"C{k}", label=label)
+        if has_sem and seeds:
+            ax.errorbar(agg[x], agg["mean"], yerr=agg["within_run_sem"], fmt="none", elinewidth=3, alpha=0.5,
+                        color=f"C{k}")
     ax.set_xlabel(x)
     ax.set_ylabel(y.replace("_Pa", " (Pa)"))
     ax.axhline(0, color="0.8", lw=0.8)
     if group:
         ax.legend()
-    ax.set_title("mean ± blocked standard error")
+    ax.set_title("mean over seeds ± between-seed standard error (thick: within-run error)" if seeds
+                 else "mean ± standard error (integrated autocorrelation time)", fontsize=9)
     return _save(fig, out_png)
 
 

@@ -80,33 +80,50 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
     done = table[table["status"] == "completed"]
     lines = [f"# Study `{matrix.name}`", ""]
     lines += [f"Matrix: `{source}`{' (quick mode: ' + ', '.join(f'{k} = {v}' for k, v in QUICK.items()) + ')' if quick else ''}.",
-              f"{len(done)} of {len(table)} runs completed. Shear stresses in Pa, steady-state mean ± blocked "
-              "standard error; `tau_plate` (= -W_zx) is the headline, `tau_paper` the paper's eq. 13.", ""]
+              f"{len(done)} of {len(table)} runs completed. Shear stresses in Pa, steady-state mean ± standard "
+              "error from the integrated autocorrelation time (! = the window drifts, * = fewer than 10 "
+              "independent samples); `tau_plate` (= -W_zx) is the headline, `tau_paper` the paper's eq. 13.", ""]
     header = axes + ["status", "tau_plate total"] + [f"plate {c}" for c in SPLIT] + ["tau_paper total", "contacts/sphere"]
     lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for _, row in table.iterrows():
         cells = [str(row[a]) for a in axes] + [str(row["status"])]
-        cells.append(_fmt(row.get("tau_plate_total_Pa"), row.get("tau_plate_total_Pa_sem")))
+        flags = ("!" if row.get("tau_plate_total_Pa_stationary") is False else "") + (
+            "*" if row.get("tau_plate_total_Pa_n_eff", 99) < 10 else "")
+        cells.append(_fmt(row.get("tau_plate_total_Pa"), row.get("tau_plate_total_Pa_sem")) + flags)
         cells += [_fmt(row.get(f"tau_plate_{c}_Pa"), row.get(f"tau_plate_{c}_Pa_sem")) for c in SPLIT]
         cells.append(_fmt(row.get("tau_paper_total_Pa"), row.get("tau_paper_total_Pa_sem")))
         cells.append(_fmt(row.get("contact_number"), row.get("contact_number_sem")))
         lines.append("| " + " | ".join(cells) + " |")
+    if "system.seed" in axes and len(done):
+        from mrlammps.sweep import replicate_means  # noqa: PLC0415
+
+        others = [a for a in axes if a != "system.seed"]
+        lines += ["", "Seeds as replicates: mean over seeds ± between-seed standard error, with the "
+                  "within-run error of that mean beside it.", ""]
+        reps = replicate_means(table, others, "tau_plate_total_Pa")
+        head = others + ["seeds", "tau_plate total (between seeds)", "within-run error"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for _, r in reps.iterrows():
+            lines.append("| " + " | ".join([str(r[a]) for a in others] + [
+                str(r["n_seeds"]), _fmt(r["mean"], r["between_seed_sem"]), f"{r['within_run_sem']:.2g}"]) + " |")
     failed = table[table["status"] == "failed"]
     for _, row in failed.iterrows():
         lines.append(f"\nFailed run `{row['key']}`: {row.get('error')}")
     if MU_AXIS in axes and len(done):
         optima = friction_optima(table)
         if len(optima):
+            optima = optima.drop(columns=["test"], errors="ignore")
             lines += ["", "## Optimal friction coefficient", "",
-                      "Largest `tau_plate_total_Pa` per group; range: 16-84 % of a parametric bootstrap "
-                      "over the runs' error bars.", "", optima.to_markdown(index=False) if _has_tabulate()
+                      "Largest `tau_plate_total_Pa` per group (seeds averaged), whether it is significant "
+                      "(best against the runner-up, and against a flat stress; see `verdict` and `test`); "
+                      "range: 16-84 % of a parametric bootstrap over the means' errors.", "", optima.to_markdown(index=False) if _has_tabulate()
                       else "```\n" + optima.to_string(index=False) + "\n```"]
     choices = model_choice_summary(table, axes)
     if choices is not None and len(choices):
         lines += ["", "## What each combination of the other axes gives", "",
                   "Friction's direct share of the stress at the lowest mu (tangential / total) and the "
                   "stress at the highest mu relative to the lowest (> 1: friction enhances the stress); "
-                  "seeds averaged, errors propagated from the blocked standard errors.", "",
+                  "seeds averaged, errors propagated from the within-run standard errors.", "",
                   "```", choices.to_string(index=False), "```"]
     lines += ["", "## Figures", ""]
     if axes and len(done):

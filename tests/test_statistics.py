@@ -121,3 +121,47 @@ def test_drift_test_flags_a_rising_window_and_passes_a_stationary_one():
     false_alarms = np.mean([not drift_test(y).stationary for y in ar1(rng, 0.5, 1000, 200)])
     assert false_alarms < 0.10
     assert drift_test(np.full(20, 1.0)).stationary
+
+
+def _table(mus, seeds, means_by_mu, spread, sem):
+    """A results table as collect() returns it, with known per-seed values."""
+    import pandas as pd
+
+    rows = []
+    for mu in mus:
+        for s_idx, seed in enumerate(seeds):
+            rows.append({"friction.mu": mu, "system.seed": seed, "status": "completed", "key": f"{mu}-{seed}",
+                         "tau_plate_total_Pa": means_by_mu[mu] + spread[s_idx], "tau_plate_total_Pa_sem": sem})
+    return pd.DataFrame(rows)
+
+
+def test_optimum_is_significant_only_when_the_seeds_say_so():
+    from mrlammps.sweep import friction_optima, replicate_means
+
+    mus = [0.1, 0.2, 0.3, 0.4]
+    spread = [-3.0, 0.0, 3.0]  # seed-to-seed: std 3, between-seed sem sqrt(3) = 1.73
+    peaked = friction_optima(_table(mus, [1, 2, 3], {0.1: 100, 0.2: 120, 0.3: 140, 0.4: 115}, spread, 0.5))
+    row = peaked.iloc[0]
+    assert row["mu_opt"] == 0.3 and row["mu_runner_up"] == 0.2 and row["n_seeds"] == 3
+    assert row["significant"] and row["verdict"] == "significant"
+    assert row["p_flat"] < 1e-4 and row["p_best_vs_runner_up"] < 0.01
+    # The bench case: 1 Pa between best and runner-up, seeds spread by ~20 Pa, within-run errors 3-5 Pa.
+    close = _table(mus, [1, 2, 3], {0.1: 280, 0.2: 300, 0.3: 301, 0.4: 290}, [-20.0, 2.0, 18.0], 4.0)
+    row = friction_optima(close).iloc[0]
+    assert row["mu_opt"] == 0.3 and not row["significant"] and row["verdict"].startswith("not significant")
+    reps = replicate_means(close, ["friction.mu"], "tau_plate_total_Pa")
+    r = reps[reps["friction.mu"] == 0.3].iloc[0]
+    assert r["between_seed_sem"] == pytest.approx(np.std([-20, 2, 18], ddof=1) / np.sqrt(3))
+    assert r["within_run_sem"] == pytest.approx(4.0 / np.sqrt(3))
+    assert r["sem"] == r["between_seed_sem"]  # the larger of the two
+
+
+def test_optimum_without_seeds_uses_the_within_run_errors_and_two_mu_values_say_so():
+    from mrlammps.sweep import friction_optima
+
+    flat = friction_optima(_table([0.1, 0.2, 0.3], [1], {0.1: 100, 0.2: 101, 0.3: 100.5}, [0.0], 2.0)).iloc[0]
+    # chi-square on the within-run errors: (0.5^2 + 0.5^2 + 0)/4 = 0.125 on 2 dof -> p = 0.94
+    assert flat["p_flat"] == pytest.approx(0.9394, abs=1e-3) and "flat" in flat["verdict"]
+    assert not flat["significant"] and "chi-square" in flat["test"]
+    two = friction_optima(_table([0.1, 0.5], [1, 2, 3], {0.1: 100, 0.5: 200}, [-1.0, 0.0, 1.0], 0.5)).iloc[0]
+    assert "only 2 mu values" in two["verdict"] and not two["significant"]
