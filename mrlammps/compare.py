@@ -12,16 +12,37 @@ import pandas as pd
 
 from mrlammps.dumps import iter_frames
 
-SIGNIFICANT_Z = 2.0  # |difference| > 2 combined standard errors
+SIGNIFICANT_Z = 2.0  # |difference| > 2 standard errors of the difference
 
 
 def _summary(run_dir: Path) -> dict:
     return json.loads((Path(run_dir) / "summary.json").read_text())
 
 
+def _paired(run_a: Path, run_b: Path, name: str, sa: dict, sb: dict):
+    """The difference's uncertainty from the difference series, for runs of the same seed
+    (same initial configuration) with the same averaging window; None otherwise."""
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.statistics import paired_series_difference  # noqa: PLC0415
+
+    seed_a, seed_b = sa.get("provenance", {}).get("seed"), sb.get("provenance", {}).get("seed")
+    if seed_a is None or seed_a != seed_b or sa.get("averaging_window_s") != sb.get("averaging_window_s"):
+        return None
+    try:
+        ta, tb = read_timeseries(run_a), read_timeseries(run_b)
+    except (FileNotFoundError, OSError):
+        return None
+    if name not in ta or name not in tb:
+        return None
+    return paired_series_difference(tb["time_s"], tb[name], ta["time_s"], ta[name], sa["averaging_window_s"][0])
+
+
 def compare_means(run_dirs: list[str | Path]) -> pd.DataFrame:
     """One row per observable; for every run its mean and sem; for runs after the first,
-    the difference from the first, z = diff / sqrt(sem_a^2 + sem_b^2), and whether |z| > 2."""
+    the difference from the first, its standard error and z = diff / error, and whether
+    |z| > 2. Runs of the same seed (same initial configuration) are paired: the error is
+    that of the difference series (``paired_k`` True); otherwise the two errors are
+    combined as independent."""
     summaries = [_summary(Path(d)) for d in run_dirs]
     names = [n for n in summaries[0].get("steady_state", {})]
     rows = []
@@ -33,10 +54,13 @@ def compare_means(run_dirs: list[str | Path]) -> pd.DataFrame:
             row[f"mean_{k}"] = stat["mean"] if stat else math.nan
             row[f"sem_{k}"] = stat["sem"] if stat else math.nan
             if k > 0 and stat:
+                paired = _paired(Path(run_dirs[0]), Path(run_dirs[k]), name, summaries[0], s)
                 diff = stat["mean"] - ref["mean"]
-                err = math.hypot(stat["sem"], ref["sem"])
+                err = paired.sem if paired is not None else math.hypot(stat["sem"], ref["sem"])
                 z = diff / err if err > 0 else (0.0 if diff == 0 else math.inf)
                 row[f"diff_{k}"] = diff
+                row[f"diff_sem_{k}"] = err
+                row[f"paired_{k}"] = paired is not None
                 row[f"z_{k}"] = z
                 row[f"significant_{k}"] = bool(abs(z) > SIGNIFICANT_Z)
         rows.append(row)

@@ -90,8 +90,39 @@ def reference_index(field: str, values: list[Any]) -> int:
     return 0
 
 
-def convergence_table(field: str, labels: list[str], values: list[Any], table: pd.DataFrame) -> pd.DataFrame:
-    """Long table: one row per (setting, observable) with the error against the reference."""
+def _paired_noise(sweep_dir: Path | None, run, ref, obs: str) -> float | None:
+    """The standard error of (run - reference) from the difference of their time series:
+    converge's runs share the seed, hence the initial configuration, so what they share
+    cancels. None when the series cannot be paired (no files, different windows)."""
+    if sweep_dir is None or run is None or ref is None:
+        return None
+    import json  # noqa: PLC0415
+
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.statistics import paired_series_difference  # noqa: PLC0415
+    from mrlammps.sweep import RUNS  # noqa: PLC0415
+
+    try:
+        a_dir, b_dir = sweep_dir / RUNS / run["key"], sweep_dir / RUNS / ref["key"]
+        sa = json.loads((a_dir / "summary.json").read_text())
+        sb = json.loads((b_dir / "summary.json").read_text())
+        if sa.get("averaging_window_s", [None])[0] != sb.get("averaging_window_s", [None])[0]:
+            return None
+        ta, tb = read_timeseries(a_dir), read_timeseries(b_dir)
+    except (OSError, KeyError, ValueError):
+        return None
+    if obs not in ta or obs not in tb:
+        return None
+    d = paired_series_difference(ta["time_s"], ta[obs], tb["time_s"], tb[obs], sa["averaging_window_s"][0])
+    return d.sem if d is not None else None
+
+
+def convergence_table(field: str, labels: list[str], values: list[Any], table: pd.DataFrame,
+                      sweep_dir: Path | None = None) -> pd.DataFrame:
+    """Long table: one row per (setting, observable) with the error against the reference
+    and its noise: the standard error of the paired difference series when the runs'
+    series are in ``sweep_dir`` (``noise_method`` "paired"), else the two standard errors
+    combined as independent."""
     ref_k = reference_index(field, values)
     by_value = {_norm(row[field]): row for _, row in table.iterrows()}
     ref = by_value.get(_norm(values[ref_k]))
@@ -106,12 +137,17 @@ def convergence_table(field: str, labels: list[str], values: list[Any], table: p
             ref_mean = ref[obs] if ref is not None and ref["status"] == "completed" else math.nan
             ref_sem = ref.get(f"{obs}_sem", math.nan) if ref is not None else math.nan
             error = mean - ref_mean
+            is_ref = label == labels[ref_k]
+            paired = None if is_ref or run is None or run["status"] != "completed" else _paired_noise(
+                sweep_dir, run, ref, obs)
+            noise = ref_sem if is_ref else (paired if paired is not None else math.hypot(sem, ref_sem))
             rows.append({
                 "axis": field, "setting": label, "value": value, "is_reference": label == labels[ref_k],
                 "status": run["status"] if run is not None else "missing",
                 "observable": obs, "mean": mean, "sem": sem, "reference_mean": ref_mean,
                 "error": error, "relative_error": error / ref_mean if ref_mean else math.nan,
-                "noise": math.hypot(sem, ref_sem) if label != labels[ref_k] else ref_sem,
+                "noise": noise,
+                "noise_method": "reference sem" if is_ref else ("paired" if paired is not None else "independent"),
                 "wall_s": run["wall_s"] if run is not None else math.nan,
                 "steps_per_s": run["steps_per_s"] if run is not None else math.nan,
             })
@@ -135,7 +171,7 @@ def run_convergence(
         field, values, labels = parse_vary(text, base)
         matrix = Matrix(name=f"converge-{field}", base=base, axes={field: values})
         table = run_sweep(matrix, out_dir / field, jobs=jobs, progress=progress)
-        parts.append(convergence_table(field, labels, values, table))
+        parts.append(convergence_table(field, labels, values, table, out_dir / field))
     result = pd.concat(parts, ignore_index=True)
     result.to_parquet(out_dir / "convergence.parquet", index=False)
     result.to_csv(out_dir / "convergence.csv", index=False)

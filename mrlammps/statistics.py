@@ -248,3 +248,15 @@ def drift_test(values, times=None) -> DriftTest:
     rise_sem = slope_sem * span
     z = rise / rise_sem if rise_sem > 0 else math.inf
     return DriftTest(rise, rise_sem, z, bool(abs(z) <= _st.t.ppf(0.975, dof)))
+
+
+def paired_series_difference(times_a, a, times_b, b, start_s: float) -> SteadyMean | None:
+    """paired_difference of two runs' series over time >= start_s, b interpolated onto a's
+    sample times (runs with different time steps sample at nearly the same times). None
+    when the windows do not overlap enough to pair (e.g. different simulated times)."""
+    ta, xa = np.asarray(times_a, dtype=float), np.asarray(a, dtype=float)
+    tb, xb = np.asarray(times_b, dtype=float), np.asarray(b, dtype=float)
+    keep = (ta >= start_s) & (ta <= tb.max()) & (ta >= tb.min())
+    if keep.sum() < 0.9 * (ta >= start_s).sum() or keep.sum() < MIN_SAMPLES:
+        return None
+    return paired_difference(xa[keep], np.interp(ta[keep], tb, xb))

@@ -165,3 +165,34 @@ def test_optimum_without_seeds_uses_the_within_run_errors_and_two_mu_values_say_
     assert not flat["significant"] and "chi-square" in flat["test"]
     two = friction_optima(_table([0.1, 0.5], [1, 2, 3], {0.1: 100, 0.5: 200}, [-1.0, 0.0, 1.0], 0.5)).iloc[0]
     assert "only 2 mu values" in two["verdict"] and not two["significant"]
+
+
+def test_compare_pairs_same_seed_runs_through_the_difference_series(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from mrlammps.compare import compare_means
+    from mrlammps.results import steady_state
+
+    rng = np.random.default_rng(21)
+    n = 400
+    t = np.linspace(0, 0.004, n)
+    shared = 20.0 * ar1(rng, 0.98, n, 1)[0]  # the same initial configuration: a shared slow wander
+    dirs = []
+    for k, (offset, seed) in enumerate([(0.0, 1), (1.0, 1), (1.0, 2)]):
+        y = 100.0 + offset + shared + 0.3 * ar1(rng, 0.5, n, 1)[0]
+        frame = pd.DataFrame({"step": np.arange(n), "time_s": t, "tau_plate_total_Pa": y})
+        d = tmp_path / f"run{k}"
+        d.mkdir()
+        frame.to_csv(d / "timeseries.csv", index=False)
+        summary = {"steady_state": steady_state(frame, 0.002), "averaging_window_s": [0.002, 0.004],
+                   "provenance": {"seed": seed}}
+        (d / "summary.json").write_text(json.dumps(summary, default=float))
+        dirs.append(d)
+    row = compare_means(dirs).set_index("observable").loc["tau_plate_total_Pa"]
+    assert row["paired_1"] and not row["paired_2"]
+    assert row["diff_1"] == pytest.approx(1.0, abs=0.2)
+    assert row["diff_sem_1"] < math.hypot(row["sem_0"], row["sem_1"]) / 5
+    assert row["significant_1"]  # 1 Pa is resolved once the shared wander cancels
+    assert row["diff_sem_2"] == pytest.approx(math.hypot(row["sem_0"], row["sem_2"]))
