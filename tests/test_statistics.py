@@ -1,0 +1,198 @@
+"""The uncertainty of a correlated mean, checked against AR(1) series whose true mean,
+integrated autocorrelation time and standard error are known in closed form."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.signal import lfilter
+
+from mrlammps.statistics import detect_steady_start, drift_test, paired_difference, steady_mean
+
+
+def ar1(rng, phi: float, n: int, reps: int) -> np.ndarray:
+    """Stationary AR(1) with unit variance and zero mean: x_t = phi x_{t-1} + sqrt(1-phi^2) e_t."""
+    e = rng.standard_normal((reps, n))
+    e[:, 0] /= math.sqrt(1 - phi**2)  # start in the stationary distribution
+    return lfilter([math.sqrt(1 - phi**2)], [1, -phi], e, axis=1)
+
+
+def true_sem(phi: float, n: int) -> float:
+    return math.sqrt((1 + phi) / (1 - phi) / n)
+
+
+@pytest.mark.parametrize("phi,n", [(0.9, 200), (0.9, 400), (0.95, 200), (0.95, 400), (0.98, 300), (0.98, 400)])
+def test_interval_covers_the_true_mean_on_short_correlated_series(phi, n):
+    # 3-20 independent samples per series: the regime of real runs, where the old
+    # blocked error covered 62-80 %.
+    rng = np.random.default_rng(12)
+    series = ar1(rng, phi, n, 400)
+    results = [steady_mean(x) for x in series]
+    covered = np.mean([abs(r.mean) <= r.ci95_halfwidth for r in results])
+    assert covered >= 0.90, f"95 % interval covered the true mean in {covered:.1%} of series"
+    # and n_eff is in the right range on average (true n (1-phi)/(1+phi))
+    assert np.median([r.n_eff for r in results]) < 2.5 * n * (1 - phi) / (1 + phi)
+
+
+def test_interval_not_needlessly_wide_on_long_weakly_correlated_series():
+    phi, n = 0.5, 2000
+    rng = np.random.default_rng(5)
+    results = [steady_mean(x) for x in ar1(rng, phi, n, 300)]
+    ratio = np.mean([r.sem for r in results]) / true_sem(phi, n)
+    assert 0.92 < ratio < 1.08
+    width = np.mean([r.ci95_halfwidth for r in results]) / (1.96 * true_sem(phi, n))
+    assert width < 1.08
+    assert all(r.trustworthy for r in results)
+    # tau_int = (1 + phi)/(1 - phi) = 3 samples
+    assert np.median([r.tau_int for r in results]) == pytest.approx(3.0, rel=0.1)
+
+
+def test_long_series_recovers_the_analytic_autocorrelation_time():
+    rng = np.random.default_rng(7)
+    r = steady_mean(ar1(rng, 0.9, 100_000, 1)[0])
+    assert r.tau_int == pytest.approx(19.0, rel=0.1)
+    assert r.sem == pytest.approx(true_sem(0.9, 100_000), rel=0.1)
+    assert r.n == 100_000 and r.n_eff == pytest.approx(100_000 / r.tau_int)
+
+
+def test_white_noise_has_every_sample_independent():
+    rng = np.random.default_rng(3)
+    x = 3.0 + 0.5 * rng.standard_normal(4000)
+    r = steady_mean(x)
+    assert r.tau_int == pytest.approx(1.0, abs=0.2)
+    assert r.sem == pytest.approx(0.5 / math.sqrt(4000), rel=0.15)
+    assert r.mean == pytest.approx(3.0, abs=4 * r.sem)
+    assert r.trustworthy and r.reason is None
+
+
+def test_few_independent_samples_are_flagged():
+    rng = np.random.default_rng(4)
+    r = steady_mean(ar1(rng, 0.98, 200, 1)[0])
+    assert not r.trustworthy
+    assert "independent samples" in r.reason or "decorrelate" in r.reason
+    assert r.ci95_halfwidth > 2 * r.sem  # Student t on few degrees of freedom
+
+
+def test_degenerate_series():
+    const = steady_mean(np.full(50, 2.5))
+    assert const.mean == 2.5 and const.sem == 0.0 and const.ci95_halfwidth == 0.0
+    short = steady_mean([1.0, 2.0])
+    assert math.isnan(short.sem) and not short.trustworthy and "2 samples" in short.reason
+    with_nan = steady_mean([1.0, np.nan, 1.0, 1.0, 1.0])
+    assert with_nan.n == 4 and with_nan.mean == 1.0
+
+
+def test_paired_difference_cancels_the_shared_fluctuation():
+    # Two runs from the same initial configuration: a large shared slow fluctuation plus
+    # a small independent part; the true difference of the means is 0.3.
+    rng = np.random.default_rng(9)
+    reps, n = 300, 400
+    shared = 5.0 * ar1(rng, 0.98, n, reps)
+    a = shared + 0.3 + 0.2 * ar1(rng, 0.8, n, reps)
+    b = shared + 0.2 * ar1(rng, 0.8, n, reps)
+    paired = [paired_difference(x, y) for x, y in zip(a, b)]
+    covered = np.mean([abs(p.mean - 0.3) <= p.ci95_halfwidth for p in paired])
+    assert covered >= 0.90
+    # the combined independent errors are many times larger (they count the shared part twice)
+    unpaired = np.median([math.hypot(steady_mean(x).sem, steady_mean(y).sem) for x, y in zip(a, b)])
+    assert np.median([p.sem for p in paired]) < unpaired / 5
+    with pytest.raises(ValueError, match="different lengths"):
+        paired_difference(np.zeros(10), np.zeros(11))
+
+
+def test_detect_steady_start_skips_a_transient():
+    rng = np.random.default_rng(11)
+    n = 400
+    transient = 6.0 * np.exp(-np.arange(n) / 30.0)  # decays to 0.03 sigma by sample 200
+    starts = [detect_steady_start(x + transient) for x in ar1(rng, 0.9, n, 40)]
+    assert 30 <= np.median(starts) <= 200
+    flat = [detect_steady_start(x) for x in ar1(rng, 0.9, n, 40)]
+    assert np.median(flat) < np.median(starts)
+
+
+def test_drift_test_flags_a_rising_window_and_passes_a_stationary_one():
+    rng = np.random.default_rng(13)
+    n = 300
+    x = ar1(rng, 0.9, n, 1)[0]
+    times = np.linspace(0.01, 0.02, n)  # seconds: the rise is per window, not per unit time
+    rising = drift_test(x + np.linspace(0.0, 6.0, n), times)
+    assert not rising.stationary
+    assert rising.trend_per_window == pytest.approx(6.0, abs=3 * rising.trend_sem)
+    false_alarms = np.mean([not drift_test(y).stationary for y in ar1(rng, 0.5, 1000, 200)])
+    assert false_alarms < 0.10
+    assert drift_test(np.full(20, 1.0)).stationary
+
+
+def _table(mus, seeds, means_by_mu, spread, sem):
+    """A results table as collect() returns it, with known per-seed values."""
+    import pandas as pd
+
+    rows = []
+    for mu in mus:
+        for s_idx, seed in enumerate(seeds):
+            rows.append({"friction.mu": mu, "system.seed": seed, "status": "completed", "key": f"{mu}-{seed}",
+                         "tau_plate_total_Pa": means_by_mu[mu] + spread[s_idx], "tau_plate_total_Pa_sem": sem})
+    return pd.DataFrame(rows)
+
+
+def test_optimum_is_significant_only_when_the_seeds_say_so():
+    from mrlammps.sweep import friction_optima, replicate_means
+
+    mus = [0.1, 0.2, 0.3, 0.4]
+    spread = [-3.0, 0.0, 3.0]  # seed-to-seed: std 3, between-seed sem sqrt(3) = 1.73
+    peaked = friction_optima(_table(mus, [1, 2, 3], {0.1: 100, 0.2: 120, 0.3: 140, 0.4: 115}, spread, 0.5))
+    row = peaked.iloc[0]
+    assert row["mu_opt"] == 0.3 and row["mu_runner_up"] == 0.2 and row["n_seeds"] == 3
+    assert row["significant"] and row["verdict"] == "significant"
+    assert row["p_flat"] < 1e-4 and row["p_best_vs_runner_up"] < 0.01
+    # The bench case: 1 Pa between best and runner-up, seeds spread by ~20 Pa, within-run errors 3-5 Pa.
+    close = _table(mus, [1, 2, 3], {0.1: 280, 0.2: 300, 0.3: 301, 0.4: 290}, [-20.0, 2.0, 18.0], 4.0)
+    row = friction_optima(close).iloc[0]
+    assert row["mu_opt"] == 0.3 and not row["significant"] and row["verdict"].startswith("not significant")
+    reps = replicate_means(close, ["friction.mu"], "tau_plate_total_Pa")
+    r = reps[reps["friction.mu"] == 0.3].iloc[0]
+    assert r["between_seed_sem"] == pytest.approx(np.std([-20, 2, 18], ddof=1) / np.sqrt(3))
+    assert r["within_run_sem"] == pytest.approx(4.0 / np.sqrt(3))
+    assert r["sem"] == r["between_seed_sem"]  # the larger of the two
+
+
+def test_optimum_without_seeds_uses_the_within_run_errors_and_two_mu_values_say_so():
+    from mrlammps.sweep import friction_optima
+
+    flat = friction_optima(_table([0.1, 0.2, 0.3], [1], {0.1: 100, 0.2: 101, 0.3: 100.5}, [0.0], 2.0)).iloc[0]
+    # chi-square on the within-run errors: (0.5^2 + 0.5^2 + 0)/4 = 0.125 on 2 dof -> p = 0.94
+    assert flat["p_flat"] == pytest.approx(0.9394, abs=1e-3) and "flat" in flat["verdict"]
+    assert not flat["significant"] and "chi-square" in flat["test"]
+    two = friction_optima(_table([0.1, 0.5], [1, 2, 3], {0.1: 100, 0.5: 200}, [-1.0, 0.0, 1.0], 0.5)).iloc[0]
+    assert "only 2 mu values" in two["verdict"] and not two["significant"]
+
+
+def test_compare_pairs_same_seed_runs_through_the_difference_series(tmp_path):
+    import json
+
+    import pandas as pd
+
+    from mrlammps.compare import compare_means
+    from mrlammps.results import steady_state
+
+    rng = np.random.default_rng(21)
+    n = 400
+    t = np.linspace(0, 0.004, n)
+    shared = 20.0 * ar1(rng, 0.98, n, 1)[0]  # the same initial configuration: a shared slow wander
+    dirs = []
+    for k, (offset, seed) in enumerate([(0.0, 1), (1.0, 1), (1.0, 2)]):
+        y = 100.0 + offset + shared + 0.3 * ar1(rng, 0.5, n, 1)[0]
+        frame = pd.DataFrame({"step": np.arange(n), "time_s": t, "tau_plate_total_Pa": y})
+        d = tmp_path / f"run{k}"
+        d.mkdir()
+        frame.to_csv(d / "timeseries.csv", index=False)
+        summary = {"steady_state": steady_state(frame, 0.002), "averaging_window_s": [0.002, 0.004],
+                   "provenance": {"seed": seed}}
+        (d / "summary.json").write_text(json.dumps(summary, default=float))
+        dirs.append(d)
+    row = compare_means(dirs).set_index("observable").loc["tau_plate_total_Pa"]
+    assert row["paired_1"] and not row["paired_2"]
+    assert row["diff_1"] == pytest.approx(1.0, abs=0.2)
+    assert row["diff_sem_1"] < math.hypot(row["sem_0"], row["sem_1"]) / 5
+    assert row["significant_1"]  # 1 Pa is resolved once the shared wander cancels
+    assert row["diff_sem_2"] == pytest.approx(math.hypot(row["sem_0"], row["sem_2"]))
