@@ -19,31 +19,44 @@ Public API
   ``frame_summary``, ``cluster_table``, ``size_distribution``, ``rdf_counts``, ``rdf_norm``,
   ``cone_fractions``, ``contact_clusters``, ``unwrap_clusters``, ``cluster_shapes``,
   ``classify_shapes``, ``dip_angles``, ``dipole_energy_per_particle``.
-Percolating clusters (a bond closes a loop through a periodic image: the cluster spans the
-box) are flagged (``percolating``, ``frac_percolating``); their shape is that of one
-unwrapping along the spanning tree. Neighbour searches use one minimum image per pair, so
+Periodic clusters. Unwrapping a cluster along a breadth-first spanning tree of its
+contact graph, every bond off the tree closes a cycle; its image shift n (integer units of
+the box vectors a, b, c of the tilted box, so cycles through the sliding boundary count
+right) is u_i - u_j - dr_ij = n @ (a, b, c). The rank of the lattice these shifts span is
+the cluster's periodic dimensionality (``periodic_dim``; the rank-determination idea of
+``ase.geometry.dimensionality``, checked against ASE's implementation in the tests):
+0 finite, 1 a column spanning the box in one direction, 2 a sheet, 3 a network.
+``percolating`` = periodic_dim > 0. Neighbour searches use one minimum image per pair, so
 r_max and the energy cut-off must not exceed half the box's smallest perpendicular width
 (``RDF`` raises; ``analyze_run`` skips g(r) then).
 - ``analyze_run(run_dir)`` -> DataFrame; writes structure.parquet, structure_summary.json,
   structure.png. ``snapshot(run_dir, frame=-1, out_png=None)`` -> PNG path.
 - ``write_lammps_dump(path, frames)``: a minimal LAMMPS text dump (tests, benchmark).
 
-Cluster classes (eigenvalues l1 >= l2 >= l3 of the gyration tensor of the cluster, in d^2,
-positions unwrapped along the cluster's bond tree):
+Cluster classes. l1 >= l2 >= l3 are the eigenvalues of the gyration tensor (d^2, positions
+unwrapped along the bond tree). The cross-section of a cluster has two variances c1 >= c2:
+(l2, l3) for a finite cluster; for a column those of its positions projected on the plane
+normal to its period. A variance c is a width w = sqrt(12 c + 1) in spheres (exactly n for
+a row of n touching spheres; 3 hexagonally packed rows give 2.65).
 - "single": one particle;
-- elongated clusters, l1 > ELONGATED * l2 (ELONGATED = 4, i.e. length/width > 2):
-  "chain" if sqrt(l2) < THIN_D (0.35 d: one particle thick; a straight single file has
-  l2 = 0, two chains side by side have sqrt(l2) = 0.5), otherwise "thick_chain"
-  (ribbons, l1 >> l2 >> l3, count as thick chains);
-- "plate": not elongated but flat, l2 > FLAT * l3 (FLAT = 4), with at least PLATE_MIN (4)
-  particles (a 3-particle triangle is "compact");
-- "compact": everything else.
-Thickness of a cluster: thickness_d = 1 + 2 sqrt(l2 + l3) (the envelope diameter; exact for
-particles on a ring of radius a around the axis: 1 + 2a; a single file gives 1, a 7-particle
-hexagonal bundle 2.85 against its true envelope 3). Also reported: particles per
-cross-section n_cross = n / sqrt(12 l1 + 1) (exactly 1 for a straight chain of touching
-spheres, 7 for stacked 7-particle hexagons).
-Dip angle: principal axis e1 (eigenvector of l1) oriented with e1_z >= 0, dip_deg =
+- "network": spans the box in three directions (periodic_dim 3);
+- "plate": a sheet (periodic_dim 2), or a finite cluster or column whose cross-section is
+  flat: w1 > PLATE_ASPECT * w2 (2) and w1 >= PLATE_MIN_WIDTH (2.5, i.e. at least 3 rows),
+  however long it is (a 3 x 9 ribbon is a plate, a 2 x 9 one a thick chain);
+- "chain" / "thick_chain": a column, or a finite elongated cluster (l1 > ELONGATED * l2,
+  ELONGATED = 4, i.e. length/width > 2), that is not flat: "chain" if sqrt(c1) < THIN_D
+  (0.35 d: one particle thick; a straight single file has c1 = 0, two chains side by side
+  sqrt(c1) = 0.5), otherwise "thick_chain";
+- "compact": everything else (a 3-particle triangle, a 2 x 2 square, a blob).
+Thickness: chains and thick chains 1 + 2 sqrt(c1 + c2) (the envelope diameter; exact for
+particles on a ring of radius a around the axis: 1 + 2a; a single file gives 1, a
+7-particle hexagonal bundle 2.85 against its true envelope 3); plates across their plane,
+1 + 2 sqrt(c2) (a sheet: along its normal; 1 for a monolayer, 2 for a square bilayer); others
+1 + 2 sqrt(l2 + l3). Particles per cross-section n_cross = n / sqrt(12 l1 + 1) (exactly 1
+for a straight chain of touching spheres, 7 for stacked 7-particle hexagons); for a column
+n / |period|.
+Dip angle: long axis e1 (the period of a column; the steepest in-plane direction of a sheet;
+else the eigenvector of l1) oriented with e1_z >= 0, dip_deg =
 atan2(e1_x, e1_z) in degrees (signed, projected on the xz plane; positive when the top of
 the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the 3D angle.
 """
@@ -60,16 +73,16 @@ from MDAnalysis.analysis.base import AnalysisBase
 
 from mrlammps.stress import pairs_within, point_dipole_energy
 
-CLASSES = ("single", "chain", "thick_chain", "plate", "compact")
+CLASSES = ("single", "chain", "thick_chain", "plate", "compact", "network")
 ELONGATED = 4.0
 THIN_D = 0.35
-FLAT = 4.0
-PLATE_MIN = 4
+PLATE_ASPECT = 2.0  # the wider transverse extent exceeds the narrower one by more than this ...
+PLATE_MIN_WIDTH = 2.5  # ... and is at least this many spheres (w = sqrt(12 l + 1): 3 rows -> 2.65..3)
 CONTACT_TOL = 0.05
 DIP_BINS = np.linspace(-90.0, 90.0, 37)
 MU0 = 4e-7 * np.pi
 CLASS_COLORS = {"single": "0.7", "chain": "tab:blue", "thick_chain": "tab:red",
-                "plate": "tab:green", "compact": "tab:orange"}
+                "plate": "tab:green", "compact": "tab:orange", "network": "tab:purple"}
 
 
 # ---------------------------------------------------------------------------- geometry
@@ -229,14 +242,90 @@ def cluster_shapes(unwrapped: np.ndarray, labels: np.ndarray, sizes: np.ndarray)
     return {"size": sizes, "centre": centre, "l": evals, "axis": axis}
 
 
-def classify_shapes(sizes: np.ndarray, l: np.ndarray) -> np.ndarray:
-    """Class name per cluster from sizes and eigenvalues (module docstring thresholds)."""
-    l1, l2, l3 = l[:, 0], l[:, 1], l[:, 2]
-    elongated = l1 > ELONGATED * l2
+def box_matrix(dims) -> np.ndarray:
+    """Rows a, b, c: the box vectors of the (triclinic, sheared) box, c = (xz, yz, lz)."""
+    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+
+    return np.asarray(triclinic_vectors(np.asarray(dims, dtype=np.float64)), dtype=np.float64)
+
+
+def image_shifts(unwrapped: np.ndarray, contacts: np.ndarray, dr: np.ndarray, dims) -> np.ndarray:
+    """Integer box-vector shift of every contact after unwrapping along the spanning tree:
+    n with u_i - u_j - dr_ij = n @ (a, b, c). Tree bonds have n = 0; a bond with n != 0
+    closes a cycle through a periodic image, and n is that cycle's image shift."""
+    if len(contacts) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    gap = unwrapped[contacts[:, 0]] - unwrapped[contacts[:, 1]] - dr
+    return np.rint(gap @ np.linalg.inv(box_matrix(dims))).astype(np.int64)
+
+
+def periodic_lattice(shifts: np.ndarray, contact_cluster: np.ndarray, n_clusters: int, dims) -> dict:
+    """Periodic dimensionality of each cluster: the rank of the lattice spanned by the image
+    shifts of its cycles (0 finite, 1 column, 2 sheet, 3 network; the rank determination of
+    ase.geometry.dimensionality, here on the contact graph). Also, in Cartesian d: the
+    primitive period of a column (``period``) and the unit normal of a sheet (``normal``)."""
+    h = box_matrix(dims)
+    dim = np.zeros(n_clusters, dtype=np.int64)
+    period = np.full((n_clusters, 3), np.nan)
+    normal = np.full((n_clusters, 3), np.nan)
+    wraps = np.any(shifts != 0, axis=1)
+    for k in np.unique(contact_cluster[wraps]):
+        n = np.unique(shifts[wraps & (contact_cluster == k)], axis=0)
+        rank = int(np.linalg.matrix_rank(n.astype(np.float64)))
+        dim[k] = rank
+        if rank == 1:
+            # every shift is an integer multiple m p of one primitive integer vector p; the
+            # lattice is generated by gcd(m) p
+            p = n[0] // np.gcd.reduce(np.abs(n[0]))
+            m = (n @ p) // int(p @ p)
+            period[k] = int(np.gcd.reduce(np.abs(m))) * p @ h
+        elif rank == 2:
+            normal[k] = np.linalg.svd(n @ h)[2][2]
+    return {"periodic_dim": dim, "period": period, "normal": normal}
+
+
+def _gyration(d: np.ndarray) -> np.ndarray:
+    """Eigenvalues (descending) of the gyration tensor of the displacements d (rows)."""
+    return np.clip(np.linalg.eigvalsh(d.T @ d / len(d))[::-1], 0.0, None)
+
+
+def cross_section(unwrapped: np.ndarray, labels: np.ndarray, shapes: dict, lattice: dict) -> np.ndarray:
+    """Per cluster the two variances (c1 >= c2, d^2) of its cross-section: finite clusters
+    (l2, l3) about the long axis; columns the gyration of the positions projected on the
+    plane normal to the period (unwrapping shifts along the period do not change it);
+    sheets (nan, variance along the normal), so c2 is the variance across the sheet."""
+    l = shapes["l"]
+    cross = l[:, 1:3].copy()
+    d = unwrapped - shapes["centre"][labels]
+    for k in np.flatnonzero(lattice["periodic_dim"] == 1):
+        t = lattice["period"][k] / np.linalg.norm(lattice["period"][k])
+        dk = d[labels == k]
+        cross[k] = _gyration(dk - np.outer(dk @ t, t))[:2]
+    for k in np.flatnonzero(lattice["periodic_dim"] == 2):
+        cross[k] = (np.nan, float(np.var(d[labels == k] @ lattice["normal"][k])))
+    return cross
+
+
+def classify_shapes(sizes: np.ndarray, l: np.ndarray, periodic_dim: np.ndarray | None = None,
+                    cross: np.ndarray | None = None) -> np.ndarray:
+    """Class name per cluster from sizes, gyration eigenvalues l (k x 3, descending), periodic
+    dimensionality and cross-section variances (``cross_section``; default (l2, l3), i.e.
+    finite clusters). Thresholds: module docstring."""
+    sizes = np.asarray(sizes)
+    pdim = np.zeros(len(sizes), dtype=np.int64) if periodic_dim is None else np.asarray(periodic_dim)
+    cross = l[:, 1:3] if cross is None else np.asarray(cross)
+    with np.errstate(invalid="ignore"):
+        w1, w2 = np.sqrt(12.0 * cross[:, 0] + 1.0), np.sqrt(12.0 * cross[:, 1] + 1.0)
+        flat = (w1 >= PLATE_MIN_WIDTH) & (w1 > PLATE_ASPECT * w2)
+        thin = np.sqrt(cross[:, 0]) < THIN_D
+    finite, column = pdim == 0, pdim == 1
+    elongated = finite & (l[:, 0] > ELONGATED * l[:, 1])
     out = np.full(len(sizes), "compact", dtype=object)
-    out[elongated & (np.sqrt(l2) >= THIN_D)] = "thick_chain"
-    out[elongated & (np.sqrt(l2) < THIN_D)] = "chain"
-    out[~elongated & (l2 > FLAT * l3) & (sizes >= PLATE_MIN)] = "plate"
+    out[(elongated | column) & thin] = "chain"
+    out[(elongated | column) & ~thin] = "thick_chain"
+    out[(finite | column) & flat] = "plate"  # the cross-section decides, however long
+    out[pdim == 2] = "plate"  # a sheet
+    out[pdim == 3] = "network"
     out[sizes == 1] = "single"
     return out
 
@@ -260,24 +349,41 @@ def frame_clusters(positions: np.ndarray, dims, tol: float = CONTACT_TOL,
     degree, labels, sizes = contact_clusters(len(pos), contacts)
     unwrapped = unwrap_clusters(pos, dims, contacts, labels)
     shapes = cluster_shapes(unwrapped, labels, sizes)
-    # a bond whose unwrapped vector differs from its minimum image closes a loop through
-    # a periodic image: the cluster percolates (spans the box) and its shape is that of one
-    # unwrapping of an infinite structure
-    bad = np.zeros(len(sizes), dtype=bool)
-    if len(contacts):
-        r_ok = r < 1.0 + tol
-        mismatch = np.linalg.norm(unwrapped[contacts[:, 0]] - unwrapped[contacts[:, 1]] - dr[r_ok], axis=1) > 0.5
-        bad[labels[contacts[mismatch, 0]]] = True
-    shapes["percolating"] = bad
-    classes = classify_shapes(sizes, shapes["l"])
-    dip, tilt = dip_angles(shapes["axis"])
+    shifts = image_shifts(unwrapped, contacts, dr[r < 1.0 + tol], dims)
+    lattice = periodic_lattice(shifts, labels[contacts[:, 0]] if len(contacts) else np.zeros(0, int),
+                               len(sizes), dims)
+    pdim = lattice["periodic_dim"]
+    cross = cross_section(unwrapped, labels, shapes, lattice)
+    classes = classify_shapes(sizes, shapes["l"], pdim, cross)
+    # Long axis for the dip angle: the period of a column; for a sheet its steepest in-plane
+    # direction (the field axis z projected on the sheet); else the gyration axis.
+    axis = shapes["axis"].copy()
+    col = pdim == 1
+    axis[col] = lattice["period"][col] / np.linalg.norm(lattice["period"][col], axis=1)[:, None]
+    for k in np.flatnonzero(pdim == 2):
+        e = np.array([0.0, 0.0, 1.0]) - lattice["normal"][k][2] * lattice["normal"][k]
+        if np.linalg.norm(e) > 1e-6:
+            axis[k] = e / np.linalg.norm(e)
+    axis *= np.where(axis[:, 2] < 0, -1.0, 1.0)[:, None]
+    dip, tilt = dip_angles(axis)
     l = shapes["l"]
+    # thickness: envelope of the cross-section; plates (finite or sheet) across their plane
+    thickness = 1.0 + 2.0 * np.sqrt(l[:, 1] + l[:, 2])
+    tube = np.isin(classes, ("chain", "thick_chain"))
+    thickness[tube] = 1.0 + 2.0 * np.sqrt(cross[tube, 0] + cross[tube, 1])
+    plate = classes == "plate"
+    thickness[plate] = 1.0 + 2.0 * np.sqrt(cross[plate, 1])
+    n_cross = sizes / np.sqrt(12.0 * l[:, 0] + 1.0)
+    n_cross[col] = sizes[col] / np.linalg.norm(lattice["period"][col], axis=1)
     shapes.update({
+        "axis": axis,
+        "percolating": pdim > 0,
+        "periodic_dim": pdim,
         "class": classes,
         "dip_deg": dip,
         "tilt_deg": tilt,
-        "thickness_d": 1.0 + 2.0 * np.sqrt(l[:, 1] + l[:, 2]),
-        "n_cross": sizes / np.sqrt(12.0 * l[:, 0] + 1.0),
+        "thickness_d": thickness,
+        "n_cross": n_cross,
     })
     return {"contacts": contacts, "contact_number": degree, "labels": labels, "unwrapped": unwrapped,
             "clusters": shapes}
@@ -290,6 +396,7 @@ def cluster_table(fc: dict) -> pd.DataFrame:
         "size": c["size"], "class": c["class"], "l1": c["l"][:, 0], "l2": c["l"][:, 1],
         "l3": c["l"][:, 2], "dip_deg": c["dip_deg"], "tilt_deg": c["tilt_deg"],
         "thickness_d": c["thickness_d"], "n_cross": c["n_cross"], "percolating": c["percolating"],
+        "periodic_dim": c["periodic_dim"],
     })
 
 
@@ -317,6 +424,9 @@ def frame_summary(fc: dict) -> dict:
     row["thickness_d"] = (float(np.average(c["thickness_d"][chains], weights=sizes[chains]))
                           if chains.any() else np.nan)
     row["n_cross"] = float(np.average(c["n_cross"][chains], weights=sizes[chains])) if chains.any() else np.nan
+    plates = classes == "plate"
+    row["plate_thickness_d"] = (float(np.average(c["thickness_d"][plates], weights=sizes[plates]))
+                                if plates.any() else np.nan)
     return row
 
 
@@ -506,11 +616,15 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
         "averaging_window_s": [float(half["time_s"].iloc[0]), float(half["time_s"].iloc[-1])],
         "frames_averaged": int(len(half)),
         "steady_state": steady,
-        "thresholds": {"contact_tol_d": tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_l2_d": THIN_D,
-                       "flat_l2_over_l3": FLAT, "plate_min_size": PLATE_MIN},
+        "thresholds": {"contact_tol_d": tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_c1_d": THIN_D,
+                       "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
         "definitions": {
-            "thickness_d": "1 + 2 sqrt(l2 + l3), size-weighted over chain and thick_chain clusters",
-            "dip_deg": "atan2(e1_x, e1_z) of the principal axis with e1_z >= 0; mean over clusters of size > 1",
+            "periodic_dim": "rank of the lattice of image shifts of a cluster's cycles: 1 column, 2 sheet, 3 network",
+            "width": "w = sqrt(12 c + 1) spheres for a cross-section variance c (n for a row of n touching spheres)",
+            "thickness_d": "1 + 2 sqrt(c1 + c2) of the cross-section, size-weighted over chain and thick_chain clusters",
+            "plate_thickness_d": "1 + 2 sqrt(c2): across the plate (a sheet: along its normal), size-weighted",
+            "dip_deg": "atan2(e1_x, e1_z) of the long axis with e1_z >= 0 (a column: its period; a sheet: its "
+                       "steepest in-plane direction); mean over clusters of size > 1",
             "magnetic_energy_per_particle_J": "point dipoles within energy_cutoff_d, plus -mu0 m H",
         },
         "energy_cutoff_d": energy_cutoff,

@@ -237,3 +237,143 @@ def test_stress_carried_by_each_cluster_class_adds_up_to_the_run(small_run):
     np.testing.assert_allclose(by_class, merged["tau_xz_total_Pa"], atol=1e-6 * scale)
     later = merged.iloc[-1]
     assert abs(later["tau_xz_single_Pa"]) < abs(later["tau_xz_total_Pa"])  # isolated spheres carry little
+
+
+# ---------------------------------------------------------------- classes by cross-section and periodicity
+HEXAGON = np.array([[0.0, 0.0]] + [[np.cos(t), np.sin(t)] for t in np.arange(6) * np.pi / 3])
+
+
+def grid(nx: int, nz: int, origin=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """nx x nz square monolayer of touching spheres in the xz plane."""
+    gx, gz = np.meshgrid(np.arange(nx), np.arange(nz), indexing="ij")
+    return np.stack([gx.ravel(), np.zeros(gx.size), gz.ravel()], 1) + np.asarray(origin)
+
+
+def hex_column(layers: int, origin) -> np.ndarray:
+    return np.array([[x, y, z] for z in range(layers) for x, y in HEXAGON]) + np.asarray(origin)
+
+
+def ase_dimensionality(positions, dims, tol=an.CONTACT_TOL):
+    """Per atom: (component id, periodic dimensionality) from ASE's rank determination
+    algorithm on the contact bonds with their cell offsets (an independent implementation)."""
+    rank_determination = pytest.importorskip("ase.geometry.dimensionality.rank_determination",
+                                             reason="ase (test extra) not installed")
+    pos = np.asarray(positions, dtype=float)
+    pairs, dr = an.pairs_within(pos, dims, 1.0 + tol)
+    h = an.box_matrix(dims)
+    offsets = np.rint((pos[pairs[:, 0]] - pos[pairs[:, 1]] - dr) @ np.linalg.inv(h)).astype(int)
+    rda = rank_determination.RDA(len(pos))
+    for (i, j), n in zip(pairs, offsets):
+        # the bonded image of j sits at x_j + n @ h
+        rda.insert_bond(int(i), int(j), tuple(int(v) for v in n))
+    rda.check()
+    comp, cdim = rda.get_components()
+    return np.asarray(comp), np.array([cdim[c] for c in comp])
+
+
+# name: (positions, box (lx, ly, lz, xy, xz, yz), expected class, expected periodic_dim, thickness)
+SHAPES = {
+    "box-spanning sheet": (grid(8, 8, (0.3, 4.0, 0.3)), (8, 9, 8, 0, 0, 0), "plate", 2, 1.0),
+    "box-spanning bilayer": (np.concatenate([grid(8, 8, (0.3, 4.0, 0.3)), grid(8, 8, (0.3, 5.0, 0.3))]),
+                             (8, 9, 8, 0, 0, 0), "plate", 2, 2.0),
+    "3 x 9 ribbon": (grid(3, 9, (5, 5, 3)), (20, 20, 20, 0, 0, 0), "plate", 0, 1.0),
+    "9 x 3 ribbon along the flow": (grid(9, 3, (5, 5, 3)), (20, 20, 20, 0, 0, 0), "plate", 0, 1.0),
+    "2 x 9 ribbon": (grid(2, 9, (5, 5, 3)), (20, 20, 20, 0, 0, 0), "thick_chain", 0, 1 + 2 * np.sqrt(0.25)),
+    "box-spanning ribbon 4 wide": (grid(4, 8, (2, 3, 0.5)), (12, 12, 8, 0, 0, 0), "plate", 1, 1.0),
+    "hexagonal column 6 high": (hex_column(6, (5, 5, 2)), (15, 15, 15, 0, 0, 0), "thick_chain", 0,
+                                1 + 2 * np.sqrt(6 / 7)),
+    # leaning along the tilted box vector c = (2, 0, 8): periodic through the sliding boundary
+    "box-spanning hexagonal column": (hex_column(8, (5, 5, 0.5)) + np.repeat(np.arange(8), 7)[:, None] * [0.25, 0, 0],
+                                      (12, 12, 8, 0, 2.0, 0), "thick_chain", 1,
+                                      1 + 2 * np.sqrt(3 / 7 * (1 + np.cos(np.arctan(0.25)) ** 2))),
+    "single-file chain": (line(10, (0, 0, 1), (4, 4, 2)), (15, 15, 15, 0, 0, 0), "chain", 0, 1.0),
+    "box-spanning tilted chain": (line(8, (0.25, 0, 1), (4, 4, 0.5), spacing=1.0),
+                                  (12, 12, 8 * np.cos(np.arctan(0.25)), 0, 8 * np.sin(np.arctan(0.25)), 0),
+                                  "chain", 1, 1.0),
+    "3 x 3 x 3 cube": (np.stack(np.meshgrid(*[np.arange(3.0)] * 3), -1).reshape(-1, 3) + 4,
+                       (12, 12, 12, 0, 0, 0), "compact", 0, None),
+    "network in 3 directions": (np.unique(np.concatenate([line(8, (1, 0, 0), (0.2, 4, 4)),
+                                                         line(8, (0, 1, 0), (4.2, 0, 4)),
+                                                         line(8, (0, 0, 1), (4.2, 4, 0))]).round(6), axis=0),
+                                (8, 8, 8, 0, 0, 0), "network", 3, None),
+}
+
+
+@pytest.mark.parametrize("name", list(SHAPES))
+def test_cluster_class_by_cross_section_and_periodicity(name):
+    pos, box, cls, pdim, thickness = SHAPES[name]
+    dims = box_dimensions(*box)
+    wrapped = apply_PBC(np.asarray(pos, dtype=np.float32), dims).astype(float)
+    fc = an.frame_clusters(wrapped, dims)
+    c = fc["clusters"]
+    assert list(c["size"]) == [len(pos)], "one cluster"
+    assert c["class"][0] == cls
+    assert c["periodic_dim"][0] == pdim
+    assert c["percolating"][0] == (pdim > 0)
+    if thickness is not None:
+        assert c["thickness_d"][0] == pytest.approx(thickness, abs=1e-3)
+    # the dimensionality agrees with ASE's rank determination on the same bonds
+    comp, dim_ase = ase_dimensionality(wrapped, dims)
+    assert len(set(comp)) == 1 and dim_ase[0] == pdim
+
+
+def test_column_period_and_particles_per_cross_section():
+    pos, box, *_ = SHAPES["box-spanning hexagonal column"]
+    fc = an.frame_clusters(apply_PBC(pos.astype(np.float32), box_dimensions(*box)).astype(float),
+                           box_dimensions(*box))
+    c = fc["clusters"]
+    assert c["n_cross"][0] == pytest.approx(56 / np.hypot(2.0, 8.0), abs=1e-4)  # 56 spheres per period c
+    assert c["dip_deg"][0] == pytest.approx(np.degrees(np.arctan(0.25)), abs=1e-3)  # along c
+    pos, box, *_ = SHAPES["box-spanning tilted chain"]
+    fc = an.frame_clusters(apply_PBC(pos.astype(np.float32), box_dimensions(*box)).astype(float),
+                           box_dimensions(*box))
+    assert fc["clusters"]["dip_deg"][0] == pytest.approx(np.degrees(np.arctan(0.25)), abs=1e-3)
+    assert fc["clusters"]["n_cross"][0] == pytest.approx(1.0, abs=1e-4)
+
+
+def test_all_classes_in_one_frame():
+    """Shapes side by side in one box: each keeps its class (nothing leaks between them)."""
+    ribbon = grid(3, 9, (1, 2, 1))
+    column = hex_column(6, (10, 10, 2))
+    chain = line(10, (0, 0, 1), (16, 3, 2))
+    singles = np.array([[16.0, 16.0, 16.0], [3.0, 16.0, 16.0]])
+    sheet = grid(20, 20, (0.2, 18.5, 0.2))  # spans x and z of the 20 x 22 x 20 box
+    pos = np.concatenate([ribbon, column, chain, singles, sheet])
+    dims = box_dimensions(20, 22, 20, 0, 0, 0)
+    fc = an.frame_clusters(apply_PBC(pos.astype(np.float32), dims).astype(float), dims)
+    got = sorted(zip(fc["clusters"]["size"], fc["clusters"]["class"]))
+    assert got == [(1, "single"), (1, "single"), (10, "chain"), (27, "plate"), (42, "thick_chain"),
+                   (400, "plate")]
+    row = an.frame_summary(fc)
+    assert row["frac_plate"] == pytest.approx(427 / len(pos))
+    assert row["frac_network"] == 0.0
+    assert row["plate_thickness_d"] == pytest.approx(1.0, abs=1e-4)
+
+
+def test_hexagonal_sheet_across_the_sliding_boundary_from_dump(tmp_path):
+    """A close-packed sheet in the xz plane that is periodic only through the tilted
+    boundary: 7 rows of height sqrt(3)/2 alternate offsets 0, 1/2, and the image of row 0
+    through z = lz arrives shifted by xz = 2.5, i.e. with the offset of row 7."""
+    rows, lx = 7, 10
+    lz = rows * np.sqrt(3) / 2
+    sheet = np.array([[i + 0.5 * (k % 2), 5.0, k * np.sqrt(3) / 2 + 0.2]
+                      for k in range(rows) for i in range(lx)])
+    free = np.array([[3.0, 1.5, 3.0]])
+    box = (lx, 10.0, lz, 0.0, 2.5, 0.0)
+    dims = box_dimensions(*box)
+    pos = apply_PBC(np.concatenate([sheet, free]).astype(np.float32), dims).astype(float)
+    an.write_lammps_dump(tmp_path / "dump.lammpstrj", [{"step": 0, "box": box, "positions": pos}])
+    u = open_dump(tmp_path)
+    fc = an.frame_clusters(u.atoms.positions.astype(float), u.dimensions)
+    c = fc["clusters"]
+    got = sorted(zip(c["size"], c["class"], c["periodic_dim"]))
+    assert got == [(1, "single", 0), (70, "plate", 2)]
+    k = int(np.argmax(c["size"]))
+    assert c["thickness_d"][k] == pytest.approx(1.0, abs=1e-3)
+    assert fc["contact_number"][:70].mean() == pytest.approx(6.0)  # every sphere has 6 neighbours
+    assert c["dip_deg"][k] == pytest.approx(0.0, abs=1e-3)  # steepest in-plane direction: z
+    # without the tilt the same sheet is broken at the boundary: a plate, not a sheet
+    flat = apply_PBC(sheet.astype(np.float32), box_dimensions(lx, 10.0, lz + 0.5, 0, 0, 0)).astype(float)
+    fc0 = an.frame_clusters(flat, box_dimensions(lx, 10.0, lz + 0.5, 0, 0, 0))
+    assert list(fc0["clusters"]["periodic_dim"]) == [1]
+    assert list(fc0["clusters"]["class"]) == ["plate"]
