@@ -71,7 +71,8 @@ import numpy as np
 import pandas as pd
 from MDAnalysis.analysis.base import AnalysisBase
 
-from mrlammps.stress import pairs_within, point_dipole_energy
+from mrlammps.stress import (pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
+                             sf_dipole_forces)
 
 CLASSES = ("single", "chain", "thick_chain", "plate", "compact", "network")
 ELONGATED = 4.0
@@ -517,6 +518,78 @@ class MagneticEnergy(AnalysisBase):
         self.results.energy_per_particle = np.array(self._e)
 
 
+# ---------------------------------------------------------------------------- plate stress per atom
+def dump_box(box_lines) -> tuple[np.ndarray, tuple[float, ...]]:
+    """(lower corner, (lx, ly, lz, xy, xz, yz)) from the four BOX BOUNDS lines of a LAMMPS
+    text dump (``mrlammps.dumps.iter_frames``)."""
+    rows = [[float(v) for v in line.split()] for line in box_lines[1:4]]
+    xy, xz, yz = (rows[0][2], rows[1][2], rows[2][2]) if "xy" in box_lines[0] else (0.0, 0.0, 0.0)
+    xlo = rows[0][0] - min(0.0, xy, xz, xy + xz)
+    xhi = rows[0][1] - max(0.0, xy, xz, xy + xz)
+    ylo, yhi = rows[1][0] - min(0.0, yz), rows[1][1] - max(0.0, yz)
+    zlo, zhi = rows[2][0], rows[2][1]
+    return np.array([xlo, ylo, zlo]), (xhi - xlo, yhi - ylo, zhi - zlo, xy, xz, yz)
+
+
+def magnetic_asymmetry_per_atom(positions: np.ndarray, moments: np.ndarray, box: tuple, style: str,
+                                cutoff: float, multibody: bool) -> np.ndarray:
+    """Per atom, half the sum over its dipole pairs of dz F_x - dx F_z (reduced units; dr =
+    x_i - x_j, F the force on i): the part of the magnetic W_zx that stress/atom, which holds
+    dx F_z, misses. Forces of the deck's dipole style recomputed from positions (relative to
+    the box's lower corner) and moments: ``point`` (pair mr/dipole, with c_m(r, theta) for
+    r <= 1.5 d when ``multibody``), ``cut`` (point dipoles), ``sf`` (lj/sf/dipole/sf).
+    ``box`` (lx, ly, lz, xy, xz, yz) must carry the tilt the forces saw (LAMMPS-NOTES: the
+    dumped tilt less one step's increment under shear)."""
+    from mrlammps.model import multibody_correction  # noqa: PLC0415
+
+    pairs, dr = pairs_in_box(positions, box, cutoff)
+    mi, mj = moments[pairs[:, 0]], moments[pairs[:, 1]]
+    if style == "sf":
+        force = sf_dipole_forces(dr, mi, mj, cutoff)
+    else:
+        cm = None
+        if style == "point" and multibody:
+            r = np.linalg.norm(dr, axis=1)
+            cm = multibody_correction(r, np.degrees(np.arccos(np.clip(np.abs(dr[:, 2]) / r, 0.0, 1.0))))
+        force = point_dipole_forces(dr, mi, mj, cm)
+    asym = 0.5 * (dr[:, 2] * force[:, 0] - dr[:, 0] * force[:, 2])
+    out = np.zeros(len(positions))
+    np.add.at(out, pairs[:, 0], asym)
+    np.add.at(out, pairs[:, 1], asym)
+    return out
+
+
+def plate_stress_per_atom(columns: list[str], data: np.ndarray, box_lines, step: int, scene,
+                          contributions: list[str], strain_per_step: float) -> np.ndarray | None:
+    """Per atom, its share of V tau_plate = -V W_zx (reduced units; sum over atoms / V is the
+    run's tau_plate_total), from one full-precision dump frame (``dumps.iter_frames``).
+    stress/atom gives -V W_xz per atom (dx F_z); the central contributions (van der Waals,
+    normal contact) have dz F_x = dx F_z pair by pair, so only the non-central ones need
+    their dz F_x - dx F_z: the magnetic one recomputed from positions and moments, the
+    tangential contact one from the dumped per-atom contact virial (c_contacts[3], [7]).
+    None when the dump lacks what is needed."""
+    if "c_atom_stress[5]" not in columns:
+        return None
+    col = {name: k for k, name in enumerate(columns)}
+    out = data[:, col["c_atom_stress[5]"]].copy()
+    if "tangential" in contributions:
+        if "c_contacts[7]" not in col:
+            return None
+        out -= data[:, col["c_contacts[7]"]] - data[:, col["c_contacts[3]"]]
+    if "magnetic" in contributions:
+        if "mux" not in col:
+            return None
+        lo, box = dump_box(box_lines)
+        if step > 0 and strain_per_step:
+            # fix deform tilts the box at the end of the step: the forces saw one increment less
+            box = box[:4] + (box[4] - strain_per_step * box[2],) + box[5:]
+        pos = data[:, [col["x"], col["y"], col["z"]]] - lo
+        mom = data[:, [col["mux"], col["muy"], col["muz"]]]
+        out -= magnetic_asymmetry_per_atom(pos, mom, box, scene.dipole.style, scene.dipole.cutoff_d,
+                                           scene.field.multibody_correction)
+    return out
+
+
 # ---------------------------------------------------------------------------- dump writing
 def write_lammps_dump(path, frames) -> Path:
     """Write a LAMMPS text dump. ``frames``: iterable of dicts with step, box (lx, ly, lz,
@@ -558,11 +631,15 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     """One row per dump frame (step, time_s, contact number, clusters, class fractions,
     dip angle, thickness, magnetic energy per particle in J); writes structure.parquet,
     structure_summary.json (means over the second half of the frames) and structure.png."""
-    from mrlammps.dumps import open_dump  # noqa: PLC0415
+    from mrlammps.dumps import iter_frames, open_dump  # noqa: PLC0415
+    from mrlammps.scene import load_scene  # noqa: PLC0415
 
     run_dir = Path(run_dir)
     summary = json.loads((run_dir / "summary.json").read_text())
+    scene = load_scene(run_dir / "scene.toml")
+    contributions = summary.get("contributions", [])
     dt_s = summary["timestep"]["dt_s"]
+    strain_per_step = scene.shear.rate_per_s * dt_s  # the box tilt increment per step, / lz
     energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
     stress_Pa = summary["units"]["stress_Pa"]
     zeeman_J = _zeeman_J(run_dir, summary)
@@ -572,6 +649,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]})
     edges = np.linspace(0.0, r_max, nbins + 1)
     rows, g_frames, sizes_f, dips_f = [], {}, [], []
+    full = iter_frames(run_dir / "dump.lammpstrj")  # float64 frames, in step with the Universe
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Reader has no dt information")
         for ts in u.trajectory[frames]:
@@ -592,6 +670,18 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
                 volume = box_volume(dims)
                 for name in CLASSES:
                     row[f"tau_xz_{name}_Pa"] = float(s_xz[atom_class == name].sum()) / volume * stress_Pa
+                # The headline tau_plate = -W_zx per class: stress/atom plus the dz F_x - dx F_z
+                # of the non-central contributions, per atom (plate_stress_per_atom)
+                frame64 = next((f for f in full if f[0] == st), None)
+                plate = None
+                if frame64 is not None:
+                    _, box_lines, columns, data = frame64
+                    plate = plate_stress_per_atom(columns, data, box_lines, st, scene, contributions,
+                                                  strain_per_step)
+                if plate is not None:
+                    lx, ly, lz = dump_box(box_lines)[1][:3]
+                    for name in CLASSES:
+                        row[f"tau_plate_{name}_Pa"] = float(plate[atom_class == name].sum()) / (lx * ly * lz) * stress_Pa
             if all(k in ts.data for k in ("mux", "muy", "muz")):
                 e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cutoff, 0.0, pairs, dr)
                 row["magnetic_pair_energy_per_particle_J"] = e * energy_J

@@ -317,6 +317,9 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         "thermo_every": sample_every,
         "dump_every": dump_every,
         "dump_file": DUMP_FILE,
+        # per-atom tangential contact virial halves in the dump (compute mr/contacts per-atom
+        # output): the analysis needs dz Ft_x per atom, which stress/atom cannot hold
+        "dump_contact_virial": bool(use_plugin and "tangential" in contributions),
     }
     env = _environment()
     body = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=None)

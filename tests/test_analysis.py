@@ -377,3 +377,66 @@ def test_hexagonal_sheet_across_the_sliding_boundary_from_dump(tmp_path):
     fc0 = an.frame_clusters(flat, box_dimensions(lx, 10.0, lz + 0.5, 0, 0, 0))
     assert list(fc0["clusters"]["periodic_dim"]) == [1]
     assert list(fc0["clusters"]["class"]) == ["plate"]
+
+
+# ---------------------------------------------------------------- tau_plate per class
+@pytest.fixture(scope="module", params=[1, 3], ids=["dipole-every-1", "dipole-every-3"])
+def friction_run(request, tmp_path_factory):
+    """A small sheared run with every contribution (magnetic with c_m, vdW, normal,
+    tangential with mu = 1), 4 dump frames; also with the dipole evaluated every 3 steps."""
+    from mrlammps.scene import load_scene  # noqa: PLC0415
+    from mrlammps.simulation import run_scene  # noqa: PLC0415
+
+    run_dir = tmp_path_factory.mktemp(f"plate_run_{request.param}")
+    run_scene(load_scene(overrides=["system.n_particles=80", "dipole.cutoff_d=3.0", "friction.mu=1.0",
+                                    "run.time_s=0.0005", "run.dump_frames=4",
+                                    f"dipole.every_steps={request.param}"]), run_dir)
+    return run_dir
+
+
+def test_plate_stress_by_class_adds_up_to_the_run(friction_run):
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    assert "c_contacts[7]" in (friction_run / "in.lammps").read_text()
+    df = an.analyze_run(friction_run, plot=False)
+    ts = read_timeseries(friction_run)
+    merged = df.merge(ts, on="step")
+    assert len(merged) >= 3 and (merged["step"] > 0).sum() >= 2  # sheared frames, tilt lag applies
+    for kind in ("plate", "xz"):
+        by_class = merged[[f"tau_{kind}_{c}_Pa" for c in an.CLASSES]].sum(axis=1)
+        np.testing.assert_allclose(by_class, merged[f"tau_{kind}_total_Pa"], rtol=1e-6,
+                                   atol=1e-9 * merged[f"tau_{kind}_total_Pa"].abs().max())
+    late = merged[merged["step"] > 0]
+    # the two halves really differ (magnetic and tangential parts are not symmetric), so the
+    # tau_xz split could not pass for the tau_plate one
+    for c in ("magnetic", "tangential"):
+        gap = (late[f"tau_plate_{c}_Pa"] - late[f"tau_xz_{c}_Pa"]).abs()
+        assert (gap > 1e-3 * late["tau_plate_total_Pa"].abs()).all(), c
+    plate_split = late[[f"tau_plate_{c}_Pa" for c in an.CLASSES]].sum(axis=1)
+    assert (abs(plate_split - late["tau_xz_total_Pa"]) > 1e-4 * late["tau_plate_total_Pa"].abs()).all()
+
+
+def test_magnetic_asymmetry_of_a_tilted_dimer():
+    """Two parallel point dipoles (moments along z) at 30 degrees from z, 1.2 d apart: per
+    atom half of dz F_x - dx F_z of the analytic pair force (c_m off: r > 1.5 d needs none;
+    on: r <= 1.5 d gets c_m(1.2, 30))."""
+    from mrlammps.model import multibody_correction  # noqa: PLC0415
+
+    m, r, t = 0.6, 1.2, np.radians(30.0)
+    pos = np.array([[5.0, 5.0, 5.0], [5.0 + r * np.sin(t), 5.0, 5.0 + r * np.cos(t)]])
+    mom = np.tile([0.0, 0.0, m], (2, 1))
+    # force on 0 from 1: F = 3 m^2 / r^4 [(5 cos^2 - 1) n - 2 cos z], n from 0 to 1 (attractive head to tail)
+    n = np.array([np.sin(t), 0.0, np.cos(t)])
+    f0 = 3 * m * m / r**4 * ((5 * np.cos(t) ** 2 - 1) * n - 2 * np.cos(t) * np.array([0, 0, 1.0]))
+    dr = pos[0] - pos[1]
+    asym = 0.5 * (dr[2] * f0[0] - dr[0] * f0[2])
+    assert abs(asym) > 0.05  # not symmetric: the moments are held along z
+    box = (12.0, 12.0, 12.0, 0.0, 3.0, 0.0)
+    got = an.magnetic_asymmetry_per_atom(pos, mom, box, "point", 3.0, multibody=False)
+    np.testing.assert_allclose(got, [asym, asym], rtol=1e-12)
+    got = an.magnetic_asymmetry_per_atom(pos, mom, box, "point", 3.0, multibody=True)
+    np.testing.assert_allclose(got, [asym, asym] * multibody_correction(r, 30.0), rtol=1e-12)
+    # across the sliding boundary: the same pair with atom 1 moved by -c (its image)
+    shifted = pos - [[0, 0, 0], [3.0, 0.0, 12.0]]
+    np.testing.assert_allclose(an.magnetic_asymmetry_per_atom(shifted + [0, 0, 0], mom, box, "point", 3.0, False),
+                               [asym, asym], rtol=1e-9)

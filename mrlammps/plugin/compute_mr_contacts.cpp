@@ -13,6 +13,9 @@
      [10]    largest overlap radius_i + radius_j - r (0 without contacts)
    Local array (this rank's contacts only), the columns of
    `compute pair/local dist dx dy dz p1 p2 p3 cutoff radius`: r, del, Ft on i.
+   Per-atom array of 9 (for dumps): half of each contact's del_a Ft_b given to each of its
+   two atoms, row-major as the global vector (column 3 = xz, 7 = zx), ghost halves summed
+   onto their owners by reverse communication: over the atoms it adds up to [0..8].
 
    Pairs are visited as compute pair/local visits them (src/compute_pair_local.cpp): an
    occasional half neighbour list built on demand with the pair's size flag, so each
@@ -26,6 +29,7 @@
 
 #include "mrlammps_plugin.h"
 #include "atom.h"
+#include "comm.h"
 #include "compute.h"
 #include "error.h"
 #include "force.h"
@@ -60,6 +64,9 @@ class ComputeMrContacts : public Compute {
     extvector = 0;    // raw sums (see mr/dipole/virial): thermo must not divide by N
     local_flag = 1;
     size_local_cols = 7;
+    peratom_flag = 1;
+    size_peratom_cols = 9;
+    comm_reverse = 9;
     size_local_rows = 0;
     timeflag = 0;
     vector = new double[11];
@@ -73,6 +80,9 @@ class ComputeMrContacts : public Compute {
     delete[] vector;
     memory->destroy(rows);
     memory->destroy(overlaps);
+    memory->destroy(pairi);
+    memory->destroy(pairj);
+    memory->destroy(peratom);
   }
 
   void init() override
@@ -116,6 +126,46 @@ class ComputeMrContacts : public Compute {
     array_local = rows;
   }
 
+  void compute_peratom() override
+  {
+    invoked_peratom = update->ntimestep;
+    if (atom->nmax > nmax_atom) {
+      nmax_atom = atom->nmax;
+      memory->destroy(peratom);
+      memory->create(peratom, nmax_atom, 9, "mr/contacts:peratom");
+    }
+    array_atom = peratom;
+    ensure_pairs();
+    const int nall = atom->nlocal + atom->nghost;
+    for (int i = 0; i < nall; i++)
+      for (int k = 0; k < 9; k++) peratom[i][k] = 0.0;
+    for (int m = 0; m < ncount; m++) {
+      const double *row = rows[m];
+      for (int a = 0; a < 3; a++)
+        for (int b = 0; b < 3; b++) {
+          const double half = 0.5 * row[1 + a] * row[4 + b];
+          peratom[pairi[m]][3 * a + b] += half;
+          peratom[pairj[m]][3 * a + b] += half;
+        }
+    }
+    comm->reverse_comm(this);
+  }
+
+  int pack_reverse_comm(int n, int first, double *buf) override
+  {
+    int m = 0;
+    for (int i = first; i < first + n; i++)
+      for (int k = 0; k < 9; k++) buf[m++] = peratom[i][k];
+    return m;
+  }
+
+  void unpack_reverse_comm(int n, int *list, double *buf) override
+  {
+    int m = 0;
+    for (int i = 0; i < n; i++)
+      for (int k = 0; k < 9; k++) peratom[list[i]][k] += buf[m++];
+  }
+
   double memory_usage() override { return (double) nmax * 8 * sizeof(double); }
 
  private:
@@ -125,6 +175,9 @@ class ComputeMrContacts : public Compute {
   int nmax, ncount = 0;
   double **rows;
   double *overlaps = nullptr;
+  int *pairi = nullptr, *pairj = nullptr;    // the two atoms (local or ghost) of each row
+  int nmax_atom = 0;
+  double **peratom = nullptr;
 
   // the contacts at the current positions (recomputed at every read)
   void ensure_pairs()
@@ -137,8 +190,12 @@ class ComputeMrContacts : public Compute {
       nmax = n + n / 2 + 16;
       memory->destroy(rows);
       memory->destroy(overlaps);
+      memory->destroy(pairi);
+      memory->destroy(pairj);
       memory->create(rows, nmax, 7, "mr/contacts:rows");
       memory->create(overlaps, nmax, "mr/contacts:overlaps");
+      memory->create(pairi, nmax, "mr/contacts:pairi");
+      memory->create(pairj, nmax, "mr/contacts:pairj");
     }
     ncount = pairs(1);
     array_local = rows;
@@ -202,6 +259,8 @@ class ComputeMrContacts : public Compute {
           row[5] = pair->svector[1];
           row[6] = pair->svector[2];
           overlaps[m] = radsum - r;
+          pairi[m] = i;
+          pairj[m] = j;
         }
         m++;
       }
