@@ -49,6 +49,21 @@ def step_times_s(run_dir: str | Path):
     return lambda step: float(step) * dt_s
 
 
+def step_dt_s(run_dir: str | Path):
+    """step -> the time step (s) of the step that ended there: the sample's `dt_s` column
+    (the adaptive step changes dt between samples), else the run's fixed dt."""
+    run_dir = Path(run_dir)
+    from mrlammps.results import read_timeseries  # noqa: PLC0415
+
+    fixed = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+    try:
+        ts = read_timeseries(run_dir)
+        table = dict(zip(ts["step"].astype(int), ts["dt_s"].astype(float)))
+    except (FileNotFoundError, KeyError, ValueError):
+        table = {}
+    return lambda step: table.get(int(step), fixed)
+
+
 def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     """Per frame: -(sum over atoms of stress/atom) / V, in Pa, i.e. the symmetric pair
     virial W (xx yy zz xy xz yz; xy/xz/yz as LAMMPS tallies them: sum dx Fy, dx Fz, dy Fz)."""

@@ -63,7 +63,7 @@ def _working_directory(path: Path):
 
 
 def timeseries_columns(contributions: list[str]) -> list[str]:
-    cols = ["step", "time_s", "strain"]
+    cols = ["step", "time_s", "strain", "dt_s"]
     for kind in stress.STRESS_KINDS:
         cols += [f"tau_{kind}_{c}_Pa" for c in contributions] + [f"tau_{kind}_total_Pa"]
     cols += ["W_xx_total_Pa", "W_yy_total_Pa", "W_zz_total_Pa"]
@@ -240,6 +240,7 @@ class Sampler:
             "step": step,
             "time_s": time_s,
             "strain": scene.shear.rate_per_s * time_s,
+            "dt_s": dt_s,  # of the step that ended here (the adaptive step changes it between samples)
         }
         for kind in stress.STRESS_KINDS:
             total = 0.0

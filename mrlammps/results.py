@@ -19,7 +19,7 @@ import pandas as pd
 from mrlammps.statistics import MIN_N_EFF, detect_steady_start, drift_test, steady_mean
 
 HEADLINE = "tau_plate_total_Pa"
-NOT_OBSERVABLES = ("step", "time_s", "strain")
+NOT_OBSERVABLES = ("step", "time_s", "strain", "dt_s")
 
 
 def steady_state(frame: pd.DataFrame, start_s: float) -> dict[str, dict[str, Any]]:
