@@ -141,7 +141,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     dump_every = 0
     if scene.run.dump_frames:
         dump_every = max(sample_every, (total_steps // scene.run.dump_frames) // sample_every * sample_every)
-    adaptive = scene.run.timestep_s == "auto" and scene.run.adaptive_timestep
+    # The adaptive step resets dt between runs, which LAMMPS's fix move (the no-plugin route) refuses.
+    adaptive = scene.run.timestep_s == "auto" and scene.run.adaptive_timestep and plugin_path is not None
     every_steps = dipole_every_steps(scene, dv)
 
     use_plugin = plugin_path is not None

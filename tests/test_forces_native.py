@@ -99,7 +99,8 @@ def test_cut_style_runs_the_same_physics_as_point_without_cm(tmp_path, plugin_pa
     common = ["system.n_particles=150", "run.time_s=0.0006", "run.dump_frames=0",
               "field.multibody_correction=false", "kinetics.rotation='none'"]
     cut = run_scene(load_scene(overrides=common + ["dipole.style='cut'"]), tmp_path / "cut", plugin_path=plugin_path)
-    point = run_scene(load_scene(overrides=common), tmp_path / "point", plugin_path=plugin_path)
+    point = run_scene(load_scene(overrides=common + ["dipole.every_steps=1"]),  # every step, as "cut"
+                      tmp_path / "point", plugin_path=plugin_path)
     assert cut.ok and point.ok
     a, b = cut.timeseries.iloc[:5], point.timeseries.iloc[:5]
     for col in ("tau_plate_magnetic_Pa", "tau_xz_magnetic_Pa", "tau_plate_total_Pa", "magnetic_energy_per_particle_J"):

@@ -21,10 +21,14 @@ from mrlammps.lammps_loader import lammps_module
 ROOT = Path(__file__).resolve().parent.parent
 MPIRUN = shutil.which("mpirun", path=str(Path(sys.executable).parent)) or shutil.which("mpirun")
 
-# N = 150 at the base condition: ~6000 steps, sampled every 100.
+# N = 150 at the base condition: ~6000 steps, sampled every 100. Dipoles every step: with
+# multiple time stepping several ranks also refresh the stored forces on reneighbouring, so
+# the trajectories differ slightly (tests/test_mts.py compares those statistically).
 SCENE = """name = "mpi-test"
 [system]
 n_particles = 150
+[dipole]
+every_steps = 1
 [run]
 time_s = 0.0009
 sample_every_steps = 100

@@ -39,10 +39,11 @@ def _positions(n: int, edge: float, seed: int = 7) -> np.ndarray:
 
 
 def test_deck_has_every_only_when_k_above_one(make_scene):
-    plain = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}}), "/nonexistent/plugin.so")
+    auto = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}}), "/nonexistent/plugin.so")
     one = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}, "dipole": {"every_steps": 1}}), "/nonexistent/plugin.so")
     four = build_deck(make_scene({"field": {"H_kA_per_m": 34.0}, "dipole": {"every_steps": 4}}), "/nonexistent/plugin.so")
-    assert one.text == plain.text and " every " not in plain.text.split("pair_style")[1].splitlines()[0]
+    assert " every " not in one.text.split("pair_style")[1].splitlines()[0]
+    assert " every 8" in auto.text.split("pair_style")[1].splitlines()[0]  # "auto": K = 8 at this condition
     style_line = next(line for line in four.text.splitlines() if line.startswith("pair_style"))
     assert "mr/dipole 4.0 every 4 " in style_line + " "
 
@@ -125,8 +126,10 @@ def sheared(tmp_path_factory):
     out = {}
     root = tmp_path_factory.mktemp("mts")
     for k in (1, 4):
+        # A fixed step: the adaptive one follows each run's own overlaps, so the samples would
+        # not fall on the same steps.
         scene = load_scene(None, ["system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0",
-                                  f"dipole.every_steps={k}"])
+                                  "run.adaptive_timestep=false", f"dipole.every_steps={k}"])
         run_scene(scene, root / f"k{k}")
         out[k] = read_timeseries(root / f"k{k}")
     return out
@@ -155,7 +158,8 @@ def test_two_ranks_with_k4_agree_with_one_rank(tmp_path, plugin_path, sheared):
     (atoms change rank there): the same short-window stress as on one rank."""
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
     cmd = [MPIRUN, "-np", "2", sys.executable, "-m", "mrlammps.cli", "run", "-o", str(tmp_path / "np2"), "--quiet"]
-    for o in ("system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0", "dipole.every_steps=4"):
+    for o in ("system.n_particles=150", "run.time_s=0.002", "run.dump_frames=0", "run.adaptive_timestep=false",
+              "dipole.every_steps=4"):
         cmd += ["--set", o]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr[-2000:] + proc.stdout[-2000:]

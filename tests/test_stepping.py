@@ -120,14 +120,14 @@ def test_adaptive_run_samples_dumps_and_times(tmp_path, plugin_path):
     from mrlammps.dumps import open_dump, step_times_s
     from mrlammps.simulation import run_scene
 
-    scene = load_scene(None, ["system.n_particles=120", "run.time_s=0.0008", "run.dump_frames=4"])
+    scene = load_scene(None, ["system.n_particles=200", "run.time_s=0.0006", "run.dump_frames=4"])
     result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path)
     assert result.ok
     ts = result.timeseries
     interval = result.summary["timestep"]["sample_interval_s"]
     times = ts["time_s"].to_numpy()
     np.testing.assert_allclose(times[:-1], np.arange(len(times) - 1) * interval, rtol=1e-9, atol=1e-18)
-    assert times[-1] == pytest.approx(0.0008, rel=1e-12)
+    assert times[-1] == pytest.approx(0.0006, rel=1e-12)
     tstep = result.summary["timestep"]
     assert tstep["policy"] == "adaptive" and tstep["dt_min_s"] <= tstep["dt_max_s"]
     assert tstep["dt_max_s"] > tstep["dt_s"]  # the adaptive step grew past the a-priori bound here
