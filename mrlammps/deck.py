@@ -101,6 +101,36 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
+# R_eff = R_i R_j / (R_i + R_j) of two equal spheres, in units of d (the reduced length).
+R_EFF_D = 0.25
+
+
+def _resistance_models(scene: Scene, kt: float) -> tuple[str, str]:
+    """The `rolling` / `twisting` keywords of the granular pair_coeff (reduced units, d = 1)
+    and their comment; ("", "") when the scene has neither (the deck is then unchanged).
+    ``kt``: the Mindlin coefficient, F_u / d^2. LAMMPS's sds rolling clips the rolling "force"
+    at mu_roll |F_n| and torques by R_eff times it; its sds twisting clips the torque at
+    mu_twist |F_n|, so mu_twist is a length: twisting_mu R_eff (see scene.Friction)."""
+    f = scene.friction
+    args, notes = "", []
+    if f.rolling_mu > 0:
+        k_roll = f.rolling_stiffness_ratio * kt  # F_u / d: k_t (F_u / d^2) times d = 1
+        args += f" rolling sds {_num(k_roll)} 0.0 {_num(f.rolling_mu)}"
+        notes.append(
+            f"rolling sds k_roll = {f.rolling_stiffness_ratio:g} k_t d, torque <= {f.rolling_mu:g} R_eff |F_n|"
+        )
+    if f.twisting == "sds":
+        k_tw = f.twisting_stiffness_ratio * kt * R_EFF_D**2
+        args += f" twisting sds {_num(k_tw)} 0.0 {_num(f.twisting_mu * R_EFF_D)}"
+        notes.append(
+            f"twisting sds k_tw = {f.twisting_stiffness_ratio:g} k_t d R_eff^2, torque <= {f.twisting_mu:g} R_eff |F_n|"
+        )
+    elif f.twisting == "marshall":
+        args += " twisting marshall"
+        notes.append("twisting marshall k_tw = k_t a^2 / 2, torque <= (2/3) mu a |F_n|")
+    return args, "".join(f"; {n}" for n in notes) + (", no damping" if notes else "")
+
+
 def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -> Deck:
     """Render the deck for ``scene``. ``plugin_path`` is the compiled package plugin, or None
     where it cannot be built (then only what plain LAMMPS can do correctly is allowed).
@@ -246,12 +276,13 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
             tangential = "tangential linear_nohistory 0.0 0.0"
             contact_comment = f"Hertz normal k_n = {kn_si:.6g} Pa, frictionless (mu = 0: no tangential history)"
             contributions += ["normal"]
+        resistance, resistance_comment = _resistance_models(scene, kt)
         contact_style = CONTACT_STYLE
         contact_pair = {
             "name": contact_style,
             "style_args": contact_style,
-            "coeff_args": f"hertz {_num(kn)} 0.0 {tangential}",
-            "comment": contact_comment,
+            "coeff_args": f"hertz {_num(kn)} 0.0 {tangential}" + resistance,
+            "comment": contact_comment + resistance_comment,
         }
     pairs.append(contact_pair)
     pressure_computes.append({"id": "pres_contact", "substyle": contact_style})

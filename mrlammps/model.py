@@ -130,6 +130,20 @@ class TimestepChoice:
     bounds_s: dict[str, float]
 
 
+def resistance_torque_stiffness(scene: Scene) -> float:
+    """Largest torque per radian (N m) of the sds rolling / twisting springs (scene.Friction):
+    k_roll R_eff^2 and k_tw, both ratio * k_t * d * R_eff^2 with k_t the Mindlin coefficient
+    (2/7) (4/3) E/(1-nu^2) sqrt(h/d) in Pa; 0 without them. (Marshall twisting,
+    k_t a^2 / 2 with the contact radius a << d, is far softer and bounds nothing.)"""
+    f, m = scene.friction, scene.material
+    d = m.diameter_m
+    kt = (2 / 7) * (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
+    ratios = ([f.rolling_stiffness_ratio] if f.rolling_mu > 0 else []) + (
+        [f.twisting_stiffness_ratio] if f.twisting == "sds" else []
+    )
+    return max(ratios, default=0.0) * kt * d * (d / 4) ** 2
+
+
 def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]:
     """Upper bounds on dt (s) from MODEL.md section 3, each already including its safety factor."""
     dv = dv or derive(scene)
@@ -138,6 +152,10 @@ def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]
     # Hertz: F = K delta^1.5, k_eff = dF/d delta = 1.5 K^(2/3) F^(1/3)
     k_eff = 1.5 * dv.k_hertz ** (2 / 3) * f_expected ** (1 / 3)
     bounds = {"contact stiffness": CONTACT_SAFETY * dv.drag / k_eff}
+    k_rot = resistance_torque_stiffness(scene)
+    if k_rot > 0:
+        # relative rotation of a pair: d theta/dt = -2 k_rot theta / xi_r, as the contact bound
+        bounds["rolling/twisting stiffness"] = CONTACT_SAFETY * dv.drag_rot / k_rot
     if dv.F0 > 0:
         bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0
     if scene.shear.rate_per_s > 0:

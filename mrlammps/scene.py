@@ -73,8 +73,25 @@ class Material(_Section):
         return data
 
 
+# Rolling / twisting spring stiffness when not given, as a multiple of the Mindlin
+# coefficient k_t times d (see Friction). 0.1 keeps the elastic rolling angle at the limit
+# below ~1e-3 rad at the paper's contact loads (near-rigid stick) while its time-step bound
+# (model.timestep_bounds) stays above the contact bound for E <= 70 GPa.
+DEFAULT_RESISTANCE_STIFFNESS = 0.1
+
+
 class Friction(_Section):
-    """Tangential contact friction (MODEL.md section 2)."""
+    """Tangential contact friction, and optional rolling and twisting resistance (MODEL.md
+    section 2; LAMMPS pair granular's `rolling sds` and `twisting sds|marshall` models).
+
+    Rolling: the relative rolling displacement xi_r = integral of R_eff (omega_i - omega_j) x n
+    dt (R_eff = d/4) loads a spring k_roll = rolling_stiffness * k_t * d; the torque on i is
+    R_eff n x F_r with F_r = -k_roll xi_r clipped at rolling_mu |F_n|, i.e. a resisting torque
+    k_roll R_eff^2 theta_rel up to rolling_mu R_eff |F_n|. Twisting (sds): the twist angle
+    theta_t = integral of (omega_i - omega_j).n dt gives a torque k_tw theta_t along n with
+    k_tw = twisting_stiffness * k_t * d * R_eff^2, clipped at twisting_mu R_eff |F_n|.
+    Twisting (marshall): LAMMPS derives it from the Mindlin spring and mu with the contact
+    radius a: k_tw = k_t a^2 / 2, clipped at (2/3) mu a |F_n|. No damping (overdamped)."""
 
     mu: float = Field(0.27, ge=0.0, le=10.0, description="Coulomb friction coefficient (paper: 0.2..3.75)")
     spring: Literal["accumulated", "per-step"] = Field(
@@ -82,6 +99,69 @@ class Friction(_Section):
         description="tangential spring acts on the displacement accumulated since contact "
         "(Cundall-Strack) or, the paper's literal reading, on each step's increment",
     )
+    rolling_mu: float = Field(
+        0.0, ge=0.0, le=10.0,
+        description="rolling resistance coefficient: torque clipped at rolling_mu R_eff |F_n| (0: none)",
+    )
+    rolling_stiffness: float | None = Field(
+        None, gt=0.0, le=100.0,
+        description=f"rolling spring k_roll / (k_t d), k_t the Mindlin coefficient (default {DEFAULT_RESISTANCE_STIFFNESS})",
+    )
+    twisting: Literal["none", "sds", "marshall"] = Field(
+        "none", description="twisting resistance: none, sds (twisting_mu, twisting_stiffness) or marshall (from k_t, mu)"
+    )
+    twisting_mu: float = Field(
+        0.0, ge=0.0, le=10.0, description="sds twisting coefficient: torque clipped at twisting_mu R_eff |F_n|"
+    )
+    twisting_stiffness: float | None = Field(
+        None, gt=0.0, le=100.0,
+        description=f"sds twisting spring k_tw / (k_t d R_eff^2) (default {DEFAULT_RESISTANCE_STIFFNESS})",
+    )
+
+    @model_validator(mode="after")
+    def _resistance_parameters(self) -> "Friction":
+        problems = []
+        if self.rolling_stiffness is not None and self.rolling_mu == 0:
+            problems.append(
+                f"friction.rolling_stiffness = {self.rolling_stiffness!r} applies only with rolling "
+                "resistance: set friction.rolling_mu > 0 or remove it"
+            )
+        if self.twisting == "sds" and self.twisting_mu == 0:
+            problems.append("friction.twisting = 'sds' needs friction.twisting_mu > 0 (allowed: (0, 10])")
+        if self.twisting != "sds":
+            for name in ("twisting_mu", "twisting_stiffness"):
+                given = getattr(self, name)
+                if given is not None and given != 0:
+                    problems.append(
+                        f"friction.{name} = {given!r} applies only to friction.twisting = 'sds' (now "
+                        f"{self.twisting!r}); remove it or select that option"
+                    )
+        if self.twisting == "marshall" and self.mu == 0:
+            problems.append(
+                "friction.twisting = 'marshall' takes its stiffness and limit from the Mindlin spring "
+                "and mu, which are absent at friction.mu = 0: use twisting = 'sds' or mu > 0"
+            )
+        if self.spring == "per-step" and self.has_resistance:
+            problems.append(
+                "friction.rolling_mu / friction.twisting need LAMMPS pair granular; friction.spring = "
+                "'per-step' uses the package pair mr/contact, which has no rolling or twisting model"
+            )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @property
+    def has_resistance(self) -> bool:
+        """Rolling or twisting resistance is on."""
+        return self.rolling_mu > 0 or self.twisting != "none"
+
+    @property
+    def rolling_stiffness_ratio(self) -> float:
+        return DEFAULT_RESISTANCE_STIFFNESS if self.rolling_stiffness is None else self.rolling_stiffness
+
+    @property
+    def twisting_stiffness_ratio(self) -> float:
+        return DEFAULT_RESISTANCE_STIFFNESS if self.twisting_stiffness is None else self.twisting_stiffness
 
 
 class FieldSpec(_Section):
@@ -280,6 +360,17 @@ class Scene(_Section):
                 "the moments stay along the field (MODEL.md section 4); use dipole.style = 'point' "
                 "or kinetics.rotation = 'none'"
             )
+        if self.friction.has_resistance and self.kinetics.normal_force_cap is not None:
+            problems.append(
+                "friction.rolling_mu / friction.twisting need LAMMPS pair granular; "
+                "kinetics.normal_force_cap uses the package pair mr/contact, which has no rolling or "
+                "twisting model: unset one of them"
+            )
+        if self.friction.has_resistance and self.kinetics.rotation == "none":
+            problems.append(
+                "friction.rolling_mu / friction.twisting resist the relative rotation of touching "
+                "spheres, which never rotate with kinetics.rotation = 'none': use rotation = 'overdamped'"
+            )
         box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
         reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
         if box_edge_d < 2 * (reach + 0.3):
@@ -307,10 +398,25 @@ class Scene(_Section):
         return self.model_dump(mode="json")
 
     def content_hash(self) -> str:
-        """Stable hash of the resolved scene (keys runs and decks)."""
-        blob = json.dumps(self.resolved(), sort_keys=True).encode()
+        """Stable hash of the resolved scene (keys runs and decks). Fields added after a
+        scene format was in use are left out while at their default (which reproduces the
+        earlier physics), so that adding them does not change the hash of existing scenes."""
+        data = self.resolved()
+        for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
+            if data[section].get(key) == default:
+                del data[section][key]
+        blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
+
+# Later fields whose default is the earlier behaviour (see Scene.content_hash).
+_HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
+    ("friction", "rolling_mu"): 0.0,
+    ("friction", "rolling_stiffness"): None,
+    ("friction", "twisting"): "none",
+    ("friction", "twisting_mu"): 0.0,
+    ("friction", "twisting_stiffness"): None,
+}
 
 # Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
