@@ -235,3 +235,13 @@ def test_a_small_sheared_scene_runs_with_rolling_and_twisting(plugin_path, tmp_p
     assert np.abs(result.timeseries["tau_plate_tangential_Pa"]).max() > 0
     text = (tmp_path / "run" / "in.lammps").read_text()
     assert "tangential mindlin" in text and "rolling sds" in text and "twisting marshall" in text
+
+
+def test_scene_hash_ignores_the_options_only_while_they_are_off():
+    plain = load_scene(None, [])
+    assert load_scene(None, ["friction.rolling_mu=0.0", "friction.twisting='none'"]).content_hash() == plain.content_hash()
+    for on in (["friction.rolling_mu=0.1"], ["friction.twisting='marshall'"],
+               ["friction.rolling_mu=0.1", "friction.rolling_stiffness=0.2"]):
+        assert load_scene(None, on).content_hash() != plain.content_hash()
+    coeffs = [ln for ln in build_deck(plain, "unused.so").text.splitlines() if ln.startswith("pair_coeff")]
+    assert not any("rolling" in ln or "twisting" in ln for ln in coeffs)
