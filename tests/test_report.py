@@ -40,15 +40,18 @@ def test_quick_mode_shrinks_runs_but_keeps_axes(tmp_path):
 
 
 def test_model_choice_study_runs_end_to_end_in_quick_mode(tmp_path):
-    """examples/paper/model_choices.toml (rotation x spring x mu x 3 seeds) in --quick mode."""
+    """examples/paper/model_choices.toml (rotation x spring and rolling resistance, x mu x 3 seeds) in --quick mode."""
     from pathlib import Path
 
     matrix = Path(__file__).resolve().parents[1] / "examples" / "paper" / "model_choices.toml"
     out = tmp_path / "mc"
     assert main(["study", str(matrix), "-o", str(out), "--quick", "--quiet", "-j", "2"]) == 0
     report = (out / "report.md").read_text()
-    assert "24 of 24 runs completed" in report
+    assert "30 of 30 runs completed" in report
     section = report.split("## What each combination of the other axes gives")[1].split("## Figures")[0]
     for rotation in ("overdamped", "none"):
         for spring in ("accumulated", "per-step"):
             assert any(rotation in line and spring in line for line in section.splitlines()), (rotation, spring)
+    # the rolling-resistance variant has its own row
+    assert any("overdamped" in line and "accumulated" in line and "0.1" in line.split()[:4]
+               for line in section.splitlines()), section
