@@ -42,11 +42,12 @@ class TimeStepper:
         self.dt_min_s = math.inf
         self.dt_max_s = 0.0
         if self.adaptive:
+            # Every a-priori bound but the contact one (which the overlaps replace) still caps
+            # dt; the dipolar one over K steps between two dipole evaluations.
             bounds = timestep_bounds(deck.scene, deck.derived)
-            caps = [bounds.get("shear strain per step", math.inf)]
-            if "dipolar motion" in bounds:
-                caps.append(bounds["dipolar motion"] / max(1, deck.every_steps))
-            self.cap_s = min(caps)
+            caps = [v / (max(1, deck.every_steps) if k == "dipolar motion" else 1)
+                    for k, v in bounds.items() if k != "contact stiffness"]
+            self.cap_s = min(caps, default=math.inf)
             self.n_intervals = max(1, math.ceil(deck.scene.run.time_s / deck.sample_interval_s - 1e-9))
 
     @property
