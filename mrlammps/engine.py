@@ -50,6 +50,7 @@ class RunOutcome:
     rows: list[dict[str, float]] = field(default_factory=list)
     lammps_version: int | None = None  # LAMMPS's numeric version date, e.g. 20250722
     timestep: dict[str, Any] | None = None  # the schedule that ran (mrlammps.stepping.TimeStepper.describe)
+    precision: dict[str, Any] | None = None  # run.target_sem_percent: what the extension reached
 
 
 @contextlib.contextmanager
@@ -356,6 +357,7 @@ def run_deck(
     status, error, steps_done = "completed", None, 0
     stepper = None
     stop = _StopRequest()
+    precision: dict[str, Any] = {}
     try:
         with _working_directory(run_dir), open(TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
@@ -378,7 +380,7 @@ def run_deck(
                 writer.writerow(row)
                 rows.append(row)
                 stepper.observe(row)
-                while not stepper.done:
+                while not stepper.done or _extend_for_precision(deck, rows, stepper, precision):
                     interval = stepper.next_interval()
                     if stepper.adaptive:
                         lmp.command(deck.timestep_command(interval.dt_s))
@@ -410,7 +412,43 @@ def run_deck(
             lmp.close()
     return RunOutcome(status=status, steps_done=steps_done, wall_s=time.perf_counter() - start, error=error,
                       rows=rows, lammps_version=version,
-                      timestep=stepper.describe() if stepper is not None else None)
+                      timestep=stepper.describe() if stepper is not None else None,
+                      precision=precision or None)
+
+
+# run.target_sem_percent: each extension adds this fraction of run.time_s.
+EXTENSION_FRACTION = 0.25
+PRECISION_OBSERVABLE = "tau_plate_total_Pa"
+
+
+def _extend_for_precision(deck: Deck, rows: list[dict[str, float]], stepper: TimeStepper,
+                          precision: dict[str, Any]) -> bool:
+    """With run.target_sem_percent: at the planned end, whether to run on (and extend the
+    schedule): the headline's standard error (statistics.steady_mean over the averaging
+    window) above the target and run.max_time_s not reached. Records the outcome in
+    ``precision``. Every rank sees the same rows, so every rank decides the same."""
+    from mrlammps.statistics import steady_mean  # noqa: PLC0415
+
+    run = deck.scene.run
+    if run.target_sem_percent is None:
+        return False
+    window = [r[PRECISION_OBSERVABLE] for r in rows if r["time_s"] >= deck.scene.average_from]
+    m = steady_mean(window)
+    sem_percent = 100.0 * m.sem / abs(m.mean) if m.mean and math.isfinite(m.sem) else math.inf
+    max_time = run.max_time_s if run.max_time_s is not None else MAX_TIME_FACTOR * run.time_s
+    precision.update(target_sem_percent=run.target_sem_percent, sem_percent=sem_percent,
+                     observable=PRECISION_OBSERVABLE, time_s=stepper.time_s, max_time_s=max_time)
+    if sem_percent <= run.target_sem_percent:
+        precision["outcome"] = "target reached"
+        return False
+    if stepper.time_s >= max_time * (1 - 1e-12):
+        precision["outcome"] = "max_time_s reached before the target"
+        return False
+    stepper.extend(min(EXTENSION_FRACTION * run.time_s, max_time - stepper.time_s))
+    return True
+
+
+MAX_TIME_FACTOR = 4.0  # default run.max_time_s: 4 x run.time_s
 
 
 class _StopRequest:

@@ -305,6 +305,15 @@ class Run(_Section):
         "actually reached (samples stay at fixed intervals of simulated time); false: the fixed "
         "a-priori bound for the whole run",
     )
+    target_sem_percent: float | None = Field(
+        None, gt=0, le=50,
+        description="precision on request: run on past time_s, a quarter of time_s at a time, until the "
+        "standard error of the headline tau_plate is at most this percent of its mean (or max_time_s)",
+    )
+    max_time_s: float | None = Field(
+        None, gt=0, le=100.0, description="with target_sem_percent: the longest the run may go on, s "
+        "(default 4 x time_s)",
+    )
     sample_every_steps: int | None = Field(
         None, ge=1, le=10**7, description="steps between stress samples (default: ~400 samples per run)"
     )
@@ -355,6 +364,13 @@ class Scene(_Section):
             problems.append(
                 f"system.volume_fraction = {self.system.volume_fraction}: random insertion without "
                 f"overlap cannot reach it; allowed range (0, {MAX_INSERTABLE_VOLUME_FRACTION}]"
+            )
+        if self.run.max_time_s is not None and self.run.target_sem_percent is None:
+            problems.append("run.max_time_s is the cap of run.target_sem_percent: set the target, or unset max_time_s")
+        if self.run.max_time_s is not None and self.run.max_time_s < self.run.time_s:
+            problems.append(
+                f"run.max_time_s = {self.run.max_time_s:g} s is shorter than run.time_s = {self.run.time_s:g} s; "
+                "allowed range [time_s, 100] s"
             )
         if self.run.average_from_s is not None and self.run.average_from_s >= self.run.time_s:
             problems.append(
@@ -428,6 +444,8 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("friction", "twisting"): "none",
     ("friction", "twisting_mu"): 0.0,
     ("friction", "twisting_stiffness"): None,
+    ("run", "target_sem_percent"): None,
+    ("run", "max_time_s"): None,
 }
 
 # Options named in MODEL.md that exist in the schema but are not implemented yet: refused.

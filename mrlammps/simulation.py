@@ -168,6 +168,7 @@ def run_scene(
             "sample_interval_s": deck.sample_interval_s,
             **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
+        **({"precision": outcome.precision} if outcome.precision else {}),
         "units": {
             "length_m": deck.derived.length_unit,
             "force_N": deck.derived.force_unit,
@@ -264,6 +265,12 @@ def report(result: RunResult) -> str:
            else f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})")
         + (f", dipoles every {s['timestep']['dipole_every_steps']} steps" if s["timestep"].get("dipole_every_steps", 1) > 1 else "")
     )
+    p = s.get("precision")
+    if p:
+        lines.append(
+            f"precision: target sem {p['target_sem_percent']:g} % of {p['observable']}: {p['outcome']} "
+            f"(sem {p['sem_percent']:.3g} % at {p['time_s'] * 1e3:.4g} ms; cap {p['max_time_s'] * 1e3:.4g} ms)"
+        )
     table_warnings = set(warnings_for(s["steady_state"], [HEADLINE])) if s["steady_state"] else set()
     for note in s["notes"]:
         if note in table_warnings:

@@ -39,6 +39,8 @@ class TimeStepper:
         self.time_s = 0.0
         self.intervals_done = 0
         self.max_overlap_d = 0.0
+        self.total_steps = deck.total_steps  # fixed schedule (extend() adds to it)
+        self.end_time_s = deck.scene.run.time_s  # adaptive schedule (extend() adds to it)
         self.dt_min_s = math.inf
         self.dt_max_s = 0.0
         if self.adaptive:
@@ -48,13 +50,23 @@ class TimeStepper:
             caps = [v / (max(1, deck.every_steps) if k == "dipolar motion" else 1)
                     for k, v in bounds.items() if k != "contact stiffness"]
             self.cap_s = min(caps, default=math.inf)
-            self.n_intervals = max(1, math.ceil(deck.scene.run.time_s / deck.sample_interval_s - 1e-9))
+            self.n_intervals = max(1, math.ceil(self.end_time_s / deck.sample_interval_s - 1e-9))
 
     @property
     def done(self) -> bool:
         if self.adaptive:
             return self.intervals_done >= self.n_intervals
-        return self.steps_done >= self.deck.total_steps
+        return self.steps_done >= self.total_steps
+
+    def extend(self, extra_s: float) -> None:
+        """Run on for about ``extra_s`` more simulated seconds, at the same sample cadence."""
+        if self.adaptive:
+            # Samples go on on the grid k x sample_interval_s, the last one at the new end.
+            self.end_time_s = self.time_s + extra_s
+            last_on_grid = math.ceil(self.end_time_s / self.deck.sample_interval_s - 1e-9)
+            self.n_intervals = max(self.intervals_done + 1, last_on_grid)
+        else:
+            self.total_steps = self.steps_done + max(1, math.ceil(extra_s / self.dt_s - 1e-9))
 
     def observe(self, row: dict[str, float]) -> None:
         overlap = row.get("max_overlap_d", 0.0)
@@ -71,10 +83,10 @@ class TimeStepper:
     def next_interval(self) -> Interval:
         deck = self.deck
         if not self.adaptive:
-            n = min(deck.sample_every, deck.total_steps - self.steps_done)
+            n = min(deck.sample_every, self.total_steps - self.steps_done)
             return Interval(n, self.dt_s, (self.steps_done + n) * self.dt_s, False)
         k = self.intervals_done + 1
-        end = deck.scene.run.time_s if k == self.n_intervals else k * deck.sample_interval_s
+        end = self.end_time_s if k == self.n_intervals else k * deck.sample_interval_s
         length = end - self.time_s
         n = max(1, math.ceil(length / self.bound_s() - 1e-9))
         dump = bool(deck.dump_every) and (k % deck.dump_every_samples == 0)

@@ -139,3 +139,41 @@ def test_adaptive_run_samples_dumps_and_times(tmp_path, plugin_path):
         assert time_of(step) == pytest.approx(float(ts.loc[ts["step"] == step, "time_s"].iloc[0]), rel=1e-12)
     deck_text = (tmp_path / "run" / "in.lammps").read_text()
     assert "dump_modify     frames every" in deck_text.split("# Standalone use")[1]
+
+
+def test_target_sem_percent_extends_the_run_until_the_cap_or_the_target(tmp_path, plugin_path):
+    """run.target_sem_percent: an unreachable target runs on to run.max_time_s and says so;
+    a loose one stops at run.time_s. Samples keep their cadence through the extension."""
+    from mrlammps.simulation import report, run_scene
+
+    common = ["system.n_particles=150", "run.time_s=0.0004", "run.dump_frames=0"]
+    strict = run_scene(load_scene(None, [*common, "run.target_sem_percent=1e-6", "run.max_time_s=0.0006"]),
+                       tmp_path / "strict", plugin_path=plugin_path)
+    assert strict.ok
+    times = strict.timeseries["time_s"].to_numpy()
+    assert times[-1] == pytest.approx(0.0006, rel=1e-9)  # ran on past 0.4 ms to the cap
+    interval = strict.summary["timestep"]["sample_interval_s"]
+    k = times / interval
+    off_grid = times[np.abs(k - np.round(k)) > 1e-6]
+    # The cadence goes on; only the end of each stage (a quarter of time_s) is off the grid.
+    np.testing.assert_allclose(off_grid, [0.0004, 0.0005, 0.0006], rtol=1e-9)
+    assert (times > 0.0004 * (1 + 1e-9)).sum() >= 0.0002 / interval - 1
+    p = strict.summary["precision"]
+    assert p["outcome"] == "max_time_s reached before the target" and p["sem_percent"] > 1e-6
+    assert strict.summary["averaging_window_s"][1] == pytest.approx(0.0006, rel=1e-9)
+    assert "max_time_s reached" in report(strict)
+    loose = run_scene(load_scene(None, [*common, "run.target_sem_percent=50"]), tmp_path / "loose",
+                      plugin_path=plugin_path)
+    assert loose.summary["precision"]["outcome"] == "target reached"
+    assert loose.timeseries["time_s"].iloc[-1] == pytest.approx(0.0004, rel=1e-9)
+
+
+def test_precision_fields_are_checked():
+    from mrlammps.scene import SceneError
+
+    with pytest.raises(SceneError, match="run.max_time_s is the cap of run.target_sem_percent"):
+        load_scene(None, ["run.max_time_s=0.1"])
+    with pytest.raises(SceneError, match=r"run.max_time_s = 0.01 s is shorter than run.time_s"):
+        load_scene(None, ["run.target_sem_percent=1", "run.max_time_s=0.01"])
+    with pytest.raises(SceneError, match="target_sem_percent"):
+        load_scene(None, ["run.target_sem_percent=0"])
