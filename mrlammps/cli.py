@@ -173,7 +173,7 @@ def cmd_results(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from mrlammps.plots import plot_sweep, plot_timeseries  # noqa: PLC0415
+    from mrlammps.plots import fixed_conditions, plot_sweep, plot_timeseries  # noqa: PLC0415
     from mrlammps.sweep import RUNS, collect  # noqa: PLC0415
 
     sweep_dir = Path(args.sweep_dir)
@@ -186,8 +186,12 @@ def cmd_plot(args) -> int:
             print("error: give --x FIELD (an axis of the sweep) or --timeseries KEY ...", file=sys.stderr)
             return 2
         out = Path(args.output or sweep_dir / f"{args.y}_vs_{args.x}.png")
+        table = collect(sweep_dir)
+        done = table[table["status"] == "completed"] if "status" in table else table
+        fixed = fixed_conditions([sweep_dir / RUNS / key for key in done.get("key", [])])
         try:
-            plot_sweep(collect(sweep_dir), args.x, out, group=args.group, y=args.y)
+            plot_sweep(table, args.x, out, group=args.group, y=args.y, fixed=fixed,
+                       average=args.average or ["system.seed"])
         except ValueError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return 2
@@ -329,7 +333,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("plot", help="PNG of a sweep: stress against an axis, or time series of runs")
     p.add_argument("sweep_dir")
     p.add_argument("--x", help="axis on the horizontal, e.g. friction.mu")
-    p.add_argument("--group", help="one line per value of this axis")
+    p.add_argument("--group", help="one curve per value of this axis (other varying axes: one panel each)")
+    p.add_argument("--average", action="append", metavar="FIELD",
+                   help="average runs over this axis (repeatable; default: system.seed only)")
     p.add_argument("--y", default="tau_plate_total_Pa", help="results column (default tau_plate_total_Pa)")
     p.add_argument("--timeseries", nargs="+", metavar="KEY", help="overlay the time series of these run keys")
     p.add_argument("-o", "--output", help="PNG path")

@@ -71,7 +71,7 @@ def _fmt(mean: float, sem: float) -> str:
 
 def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: Path, quick: bool) -> Path:
     from mrlammps.analysis import snapshot  # noqa: PLC0415
-    from mrlammps.plots import plot_split, plot_sweep  # noqa: PLC0415
+    from mrlammps.plots import fixed_conditions, plot_split, plot_sweep  # noqa: PLC0415
     from mrlammps.sweep import friction_optima  # noqa: PLC0415
 
     fig_dir = out_dir / "figures"
@@ -112,8 +112,10 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
     if axes and len(done):
         x = MU_AXIS if MU_AXIS in axes else axes[0]
         others = [a for a in axes if a not in (x, "system.seed")]
+        fixed = fixed_conditions([out_dir / RUNS / key for key in done["key"]])
         for y in ("tau_plate_total_Pa", "tau_paper_total_Pa"):
-            png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y)
+            png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y,
+                             fixed=fixed)
             lines.append(f"![{y} against {x}](figures/{png.name})")
     if len(done):
         first = out_dir / RUNS / done["key"].iloc[0]

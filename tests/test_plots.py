@@ -1,0 +1,91 @@
+"""Sweep figures on constructed results tables: no silent merging, captions, labels."""
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mrlammps.cli import main
+from mrlammps.plots import label, sweep_figure
+
+
+def results_table(seeds=(1,), h_values=(34, 171)) -> pd.DataFrame:
+    rows = []
+    for h in h_values:
+        for mu in (0.2, 0.5, 1.0):
+            for seed in seeds:
+                tau = 10.0 * h * (1 + mu) + seed  # seeds differ by 1 Pa
+                rows.append({"friction.mu": mu, "field.H_kA_per_m": h, "system.seed": seed,
+                             "system.n_particles": 400, "status": "completed", "key": f"k{h}{mu}{seed}",
+                             "tau_plate_total_Pa": tau, "tau_plate_total_Pa_sem": 0.25})
+    return pd.DataFrame(rows)
+
+
+def drawn_curves(fig):
+    """(x data, y data, y error half-widths) of every errorbar container of the figure."""
+    out = []
+    for ax in fig.axes:
+        for cont in ax.containers:
+            line, _, (bars,) = cont.lines[0], cont.lines[1], cont.lines[2]
+            segs = bars.get_segments()
+            out.append((np.asarray(line.get_xdata(), dtype=float), np.asarray(line.get_ydata(), dtype=float),
+                        np.array([(s[1, 1] - s[0, 1]) / 2 for s in segs])))
+    return out
+
+
+def test_two_field_values_without_group_give_two_curves():
+    sf = sweep_figure(results_table(), "friction.mu")
+    curves = drawn_curves(sf.figure)
+    assert len(curves) == 2  # never one curve averaging H = 34 and H = 171
+    assert [lab for _, lab in sf.curves] == ["H = 34 kA/m", "H = 171 kA/m"]
+    x, ymean, err = curves[0]
+    assert np.allclose(x, [0.2, 0.5, 1.0]) and np.allclose(ymean, 340 * (1 + x) + 1)
+    assert np.allclose(err, 0.25)  # one run per point: its own blocked error
+    assert "nothing averaged" in sf.caption and "within each run" in sf.caption
+    assert "N = 400" in sf.caption  # a constant column is a fixed condition
+
+
+def test_seeds_are_averaged_and_the_caption_says_so():
+    fixed = {"system.volume_fraction": 0.1, "shear.rate_per_s": 100.0, "field.magnetization": "saturated",
+             "kinetics.rotation": "overdamped", "friction.spring": "accumulated", "friction.mu": 9.9}
+    sf = sweep_figure(results_table(seeds=(1, 2, 3)), "friction.mu", fixed=fixed)
+    curves = drawn_curves(sf.figure)
+    assert len(curves) == 2
+    x, ymean, err = curves[1]
+    assert np.allclose(ymean, 1710 * (1 + x) + 2)  # mean over seeds 1, 2, 3
+    assert np.allclose(err, 1.0 / np.sqrt(3))  # std of (1, 2, 3) / sqrt(3): between seeds
+    assert sf.averaged == {"system.seed": 3}
+    first = sf.caption.splitlines()[0]
+    for text in ("N = 400", "phi = 0.1", "rate = 100 1/s", "law = saturated", "rotation = overdamped",
+                 "spring = accumulated"):
+        assert text in first
+    assert "mu =" not in first  # x is not a fixed condition, whatever the base scene said
+    assert "H =" not in first  # H varies
+    assert "averaged over seeds (3 values)" in sf.caption and "between the 3 runs" in sf.caption
+
+
+def test_group_makes_curves_and_the_rest_panels():
+    table = results_table()
+    table = pd.concat([table, table.assign(**{"friction.spring": "per-step", "tau_plate_total_Pa": 0.0})])
+    table["friction.spring"] = table["friction.spring"].fillna("accumulated")
+    sf = sweep_figure(table, "friction.mu", group="friction.spring")
+    titles = sorted({t for t, _ in sf.curves})
+    assert titles == ["H = 171 kA/m", "H = 34 kA/m"]
+    assert len(drawn_curves(sf.figure)) == 4
+    averaged_h = sweep_figure(table, "friction.mu", group="friction.spring", average=["field.H_kA_per_m"])
+    assert len(drawn_curves(averaged_h.figure)) == 2 and "field.H_kA_per_m (2 values)" in averaged_h.caption
+
+
+def test_labels_are_words_with_units():
+    assert label("friction.mu") == "friction coefficient mu"
+    assert label("tau_plate_total_Pa") == "plate shear stress tau_plate (Pa)"
+    assert label("tau_paper_tangential_Pa") == "shear stress by the paper's eq. 13, tau_paper, tangential part (Pa)"
+    assert label("field.H_kA_per_m") == "magnetic field strength H (kA/m)"
+    assert label("structure_mean_dip_deg") == "mean dip angle of the clusters (deg)"
+    assert label("magnetic_energy_per_particle_J") == "magnetic energy per particle (J)"
+
+
+def test_bad_fields_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="no column 'no.such'"):
+        sweep_figure(results_table(), "no.such")
+    with pytest.raises(ValueError, match="no column 'system.phi'"):
+        sweep_figure(results_table(), "friction.mu", average=["system.phi"])
