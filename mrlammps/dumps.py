@@ -20,15 +20,32 @@ COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
 
 
 def open_dump(run_dir: str | Path):
-    """MDAnalysis Universe of the run's dump, extra per-atom columns in ``ts.data``."""
+    """MDAnalysis Universe of the run's dump, extra per-atom columns in ``ts.data``.
+
+    Lengths are in the dump's reduced unit, the particle diameter d (positions, box,
+    ``atoms.radii``: 0.5 for the run's spheres). ``ts.time`` is in seconds: the LAMMPS dump
+    reader computes it as step x ``dt``, and ``dt`` is set to the run's MD time step in s
+    from summary.json (``u.trajectory.units["time"] == "s"``; note that MDAnalysis's
+    ``totaltime`` assumes dt is the frame spacing and is not meaningful here). A dump without
+    a summary.json beside it gets dt = 1 and time unit "step" (ts.time = the step number).
+    MDAnalysis's warnings about guessed masses and a missing dt are caught here, locally."""
     import MDAnalysis as mda  # noqa: PLC0415
 
-    path = Path(run_dir) / "dump.lammpstrj"
+    run_dir = Path(run_dir)
+    path = run_dir / "dump.lammpstrj"
     if not path.exists():
         raise FileNotFoundError(f"{path}: this run wrote no dump (run.dump_frames = 0?)")
+    summary_path = run_dir / "summary.json"
+    dt_s = json.loads(summary_path.read_text())["timestep"]["dt_s"] if summary_path.exists() else None
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")  # masses guessed, dt unknown: neither is used
-        return mda.Universe(str(path), format="LAMMPSDUMP", additional_columns=True)
+        # masses are guessed (1.0) and never used; every other warning still shows
+        warnings.filterwarnings("ignore", message="Guessed all Masses", category=UserWarning)
+        u = mda.Universe(str(path), format="LAMMPSDUMP", additional_columns=True,
+                         dt=dt_s if dt_s is not None else 1.0)
+    u.trajectory.units["time"] = "s" if dt_s is not None else "step"
+    if "radius" in u.trajectory.ts.data:
+        u.add_TopologyAttr("radii", np.asarray(u.trajectory.ts.data["radius"], dtype=np.float64))
+    return u
 
 
 def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
@@ -42,7 +59,6 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     dt_s = summary["timestep"]["dt_s"]
     u = open_dump(run_dir)
     rows = []
-    warnings.filterwarnings("ignore", message="Reader has no dt information")
     for ts in u.trajectory:
         volume = box_volume(ts.dimensions)
         sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]
