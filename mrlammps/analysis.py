@@ -551,62 +551,11 @@ def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
     plt.close(fig)
 
 
-def _box_edges(dims):
-    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+def snapshot(run_dir, frame: int = -1, out_png=None, tol: float = CONTACT_TOL, renderer: str = "matplotlib") -> Path:
+    """PNG of one frame, spheres to scale coloured by cluster class, side (xz) and top (xy)
+    views with the sliding box and the time in ms: ``mrlammps.snapshots.snapshot`` (plain
+    matplotlib by default here; renderer "ovito" or "auto" for OVITO's ray tracer).
+    Default file: run_dir/snapshot_<step>.png."""
+    from mrlammps.snapshots import snapshot as _snapshot  # noqa: PLC0415
 
-    a, b, c = triclinic_vectors(np.asarray(dims, dtype=np.float64))
-    corners = {(i, j, k): i * a + j * b + k * c for i in (0, 1) for j in (0, 1) for k in (0, 1)}
-    segs = []
-    for key, p in corners.items():
-        for axis in range(3):
-            if key[axis] == 0:
-                other = list(key)
-                other[axis] = 1
-                segs.append((p, corners[tuple(other)]))
-    return segs
-
-
-def snapshot(run_dir, frame: int = -1, out_png=None, tol: float = CONTACT_TOL) -> Path:
-    """PNG of one frame: spheres coloured by cluster class, top view (xy) and side view (xz),
-    with the tilted box edges. Default file: run_dir/snapshot_<step>.png."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    from mrlammps.dumps import open_dump  # noqa: PLC0415
-
-    run_dir = Path(run_dir)
-    u = open_dump(run_dir)
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Reader has no dt information")
-        ts = u.trajectory[frame]
-    pos = u.atoms.positions.astype(np.float64)
-    fc = frame_clusters(pos, ts.dimensions, tol)
-    cls = fc["clusters"]["class"][fc["labels"]]
-    step = int(ts.data.get("step", ts.frame))
-    out_png = Path(out_png) if out_png else run_dir / f"snapshot_{step}.png"
-    fig = plt.figure(figsize=(11, 5.5))
-    for k, (title, elev, azim) in enumerate((("top view (xy)", 90, -90), ("side view (xz)", 0, -90))):
-        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        for name in CLASSES:
-            sel = cls == name
-            if sel.any():
-                ax.scatter(*pos[sel].T, s=12, color=CLASS_COLORS[name], label=name, depthshade=False)
-        for p, q in _box_edges(ts.dimensions):
-            ax.plot(*np.stack([p, q]).T, color="k", lw=0.7)
-        ax.view_init(elev=elev, azim=azim)
-        ax.set_xlabel("x / d")
-        ax.set_ylabel("y / d")
-        ax.set_zlabel("z / d")
-        ax.set_title(f"{title}, step {step}")
-        try:
-            ax.set_box_aspect(np.ptp(np.array([s for seg in _box_edges(ts.dimensions) for s in seg]), axis=0))
-        except Exception:  # noqa: BLE001
-            pass
-        if k == 0:
-            ax.legend(loc="upper left", fontsize=8)
-    fig.tight_layout()
-    fig.savefig(out_png, dpi=100)
-    plt.close(fig)
-    return out_png
+    return _snapshot(run_dir, frame, out_png, renderer=renderer, tol=tol)

@@ -114,20 +114,61 @@ def cmd_analyze(args) -> int:
     return 0
 
 
-def cmd_snapshot(args) -> int:
-    import json  # noqa: PLC0415
+MIN_SIZE = (400, 200)  # smaller, the matplotlib titles and legend leave no room for the views
 
-    from mrlammps.analysis import snapshot  # noqa: PLC0415
-    from mrlammps.dumps import open_dump  # noqa: PLC0415
+
+def _size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"size {text!r}: give WIDTHxHEIGHT in pixels, e.g. 1600x800") from None
+    if not (MIN_SIZE[0] <= w <= 8000 and MIN_SIZE[1] <= h <= 8000):
+        raise argparse.ArgumentTypeError(f"size {text!r}: width {MIN_SIZE[0]}..8000 and height {MIN_SIZE[1]}..8000 pixels")
+    return w, h
+
+
+def _run_with_dump(run_dir: Path) -> str | None:
+    if not (run_dir / "dump.lammpstrj").exists():
+        return f"{run_dir} has no dump.lammpstrj (not a run directory, or run.dump_frames = 0)"
+    return None
+
+
+def cmd_snapshot(args) -> int:
+    from mrlammps.snapshots import SnapshotError, snapshot  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
-    frame = args.frame
-    if args.time is not None:
-        dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
-        target = _parse_time_s(args.time)
-        steps = [int(ts.data["step"]) for ts in open_dump(run_dir).trajectory]
-        frame = min(range(len(steps)), key=lambda k: abs(steps[k] * dt_s - target))
-    path = snapshot(run_dir, frame=frame, out_png=args.output)
+    problem = _run_with_dump(run_dir)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    try:
+        time_s = _parse_time_s(args.time) if args.time is not None else None
+        path = snapshot(run_dir, frame=args.frame, out_png=args.output, time_s=time_s, renderer=args.renderer,
+                        size=args.size)
+    except ValueError as exc:  # SnapshotError, or a --time that is not a number
+        print(f"error: {exc}" if isinstance(exc, SnapshotError) else f"error: --time {args.time!r}: "
+              "give a time such as 20ms, 150us or 0.02 (s)", file=sys.stderr)
+        return 2
+    print(f"wrote {path}")
+    return 0
+
+
+def cmd_movie(args) -> int:
+    from mrlammps.snapshots import SnapshotError, movie  # noqa: PLC0415
+
+    run_dir = Path(args.run_dir)
+    problem = _run_with_dump(run_dir)
+    if problem:
+        print(f"error: {problem}", file=sys.stderr)
+        return 2
+    if not 0.1 <= args.fps <= 60:
+        print(f"error: --fps {args.fps}: must be 0.1..60 frames per second", file=sys.stderr)
+        return 2
+    try:
+        path = movie(run_dir, args.output, renderer=args.renderer, fps=args.fps, size=args.size)
+    except SnapshotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     print(f"wrote {path}")
     return 0
 
@@ -308,12 +349,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("run_dir", help="a run directory or a sweep directory")
     p.set_defaults(func=cmd_analyze)
 
-    p = sub.add_parser("snapshot", help="PNG of one dump frame (top and side views, coloured by cluster type)")
+    p = sub.add_parser("snapshot", help="PNG of one dump frame: side and top views, spheres to scale, by cluster class",
+                       epilog="example: mrlammps snapshot runs/a --time 20ms --renderer ovito -o a_20ms.png")
     p.add_argument("run_dir")
-    p.add_argument("--time", help="simulated time of the frame, e.g. 50ms (nearest frame)")
-    p.add_argument("--frame", type=int, default=-1, help="frame index (default: last)")
+    p.add_argument("--time", help="simulated time of the frame, e.g. 20ms, 150us, 0.02 (nearest frame)")
+    p.add_argument("--frame", type=int, default=-1, help="frame index (default: -1, the last)")
+    p.add_argument("--renderer", choices=("auto", "ovito", "matplotlib"), default="auto",
+                   help="ovito: ray-traced (pip install \"mrlammps[ovito]\"); matplotlib: flat projections; "
+                        "auto (default): ovito if installed")
+    p.add_argument("--size", type=_size, default=(1600, 800), metavar="WxH", help="pixels (default 1600x800)")
     p.add_argument("-o", "--output", help="PNG path (default: RUN_DIR/snapshot_<step>.png)")
     p.set_defaults(func=cmd_snapshot)
+
+    p = sub.add_parser("movie", help="MP4 or GIF of every dump frame of a run (same views as snapshot)",
+                       epilog="example: mrlammps movie runs/a -o a.mp4 --fps 6")
+    p.add_argument("run_dir")
+    p.add_argument("-o", "--output", required=True, help="movie file: .mp4 (H.264, imageio-ffmpeg) or .gif")
+    p.add_argument("--renderer", choices=("auto", "ovito", "matplotlib"), default="matplotlib",
+                   help="matplotlib (default, fast) or ovito (draft quality per frame); auto: ovito if installed")
+    p.add_argument("--fps", type=float, default=4.0, help="frames per second (default 4)")
+    p.add_argument("--size", type=_size, default=(1200, 600), metavar="WxH", help="pixels (default 1200x600)")
+    p.set_defaults(func=cmd_movie)
 
     p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)")
     p.add_argument("matrix", help="matrix TOML file")

@@ -134,7 +134,7 @@ def test_analyze_and_snapshot_commands(small_run):
     assert "structure" in summary and summary["status"] == "completed"
     assert (small_run / "structure.parquet").is_file() and (small_run / "structure.png").is_file()
     out = small_run / "snap.png"
-    assert main(["snapshot", str(small_run), "--time", "1ms", "-o", str(out)]) == 0
+    assert main(["snapshot", str(small_run), "--time", "1ms", "--renderer", "matplotlib", "-o", str(out)]) == 0
     assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert main(["analyze", str(small_run / "missing")]) == 2
 

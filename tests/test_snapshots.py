@@ -1,0 +1,124 @@
+"""Dumps through MDAnalysis (times, radii, no leaking warnings), snapshots and movies of a
+tiny real run."""
+
+import json
+import warnings
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from mrlammps.analysis import CLASSES, write_lammps_dump
+from mrlammps.cli import main
+from mrlammps.dumps import open_dump
+from mrlammps.scene import load_scene
+from mrlammps.simulation import run_scene
+from mrlammps import snapshots
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("snap_run") / "r"
+    run_scene(load_scene(overrides=["system.n_particles=150", "run.time_s=0.001", "run.dump_frames=3"]), run_dir)
+    return run_dir
+
+
+def test_open_dump_time_in_seconds_radii_and_no_warnings(tiny_run):
+    import MDAnalysis  # noqa: F401  (its own import-time filters are not ours)
+
+    dt_s = json.loads((tiny_run / "summary.json").read_text())["timestep"]["dt_s"]
+    before = list(warnings.filters)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # any warning from opening or reading fails the test
+        u = open_dump(tiny_run)
+        times = [(int(ts.data["step"]), ts.time) for ts in u.trajectory]
+    assert warnings.filters == before  # no global filter left behind
+    assert u.trajectory.units["time"] == "s"
+    assert len(times) == 4 and times[-1][0] > 0
+    for step, t in times:
+        assert t == pytest.approx(step * dt_s, rel=1e-12)
+    assert times[-1][1] == pytest.approx(1e-3, rel=0.01)  # the run's 1 ms
+    assert np.allclose(u.atoms.radii, 0.5)  # d = 1
+
+
+def test_open_dump_without_a_summary_counts_steps(tmp_path):
+    pos = np.array([[1.0, 1.0, 1.0], [2.0, 1.0, 1.0]])
+    write_lammps_dump(tmp_path / "dump.lammpstrj", [{"step": s, "box": (5, 5, 5, 0, 0, 0), "positions": pos}
+                                                    for s in (0, 100)])
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        u = open_dump(tmp_path)
+        assert [ts.time for ts in u.trajectory] == [0.0, 100.0]
+    assert u.trajectory.units["time"] == "step"
+
+
+def test_matplotlib_snapshot_spheres_to_scale_box_and_time(tiny_run, tmp_path):
+    view = snapshots.frame_view(tiny_run, -1)
+    png, axs = snapshots.render_matplotlib(view, tmp_path / "s.png", size=(640, 320))
+    assert Image.open(png).size == (640, 320)
+    side, top = axs
+    for ax, (h, v) in ((side, (0, 2)), (top, (0, 1))):
+        (spheres,) = [c for c in ax.collections if c.get_gid() == "spheres"]
+        paths = spheres.get_paths()
+        assert len(paths) == 150
+        verts = [p.vertices for p in paths]
+        radii = np.array([(vx.max(axis=0) - vx.min(axis=0)) / 2 for vx in verts])
+        assert np.allclose(radii, 0.5, atol=1e-6)  # radius d/2 in data units, both directions
+        centres = np.array([(vx.max(axis=0) + vx.min(axis=0)) / 2 for vx in verts])
+        assert np.allclose(np.sort(centres[:, 0]), np.sort(view.positions[:, h]), atol=1e-6)
+        assert np.allclose(np.sort(centres[:, 1]), np.sort(view.positions[:, v]), atol=1e-6)
+        assert ax.get_aspect() == 1.0
+    # the sliding box: in the side view an edge runs from the origin to (xz, lz)
+    a, b, c = view.cell
+    assert c[0] > 0.05  # sheared by then
+    box = [c for c in side.collections if c.get_gid() != "spheres"][0]
+    ends = {tuple(np.round(seg[1], 6)) for seg in box.get_segments() if np.allclose(seg[0], 0)}
+    assert (round(c[0], 6), round(c[2], 6)) in ends
+    title = side.figure._suptitle.get_text()
+    assert f"t = {view.time_s * 1e3:.3g} ms" in title and f"step {view.step}" in title
+    counts = [int(t.get_text().rsplit("(", 1)[1].rstrip(")")) for t in side.figure.legends[0].get_texts()]
+    assert len(counts) == len(CLASSES) and sum(counts) == 150
+
+
+def test_snapshot_by_time_writes_png_of_the_size_asked(tiny_run, tmp_path):
+    out = tmp_path / "t.png"
+    assert main(["snapshot", str(tiny_run), "--time", "0.5ms", "--renderer", "matplotlib", "--size", "500x300",
+                 "-o", str(out)]) == 0
+    assert Image.open(out).size == (500, 300)
+    assert main(["snapshot", str(tiny_run), "--frame", "7", "--renderer", "matplotlib"]) == 2
+    assert main(["snapshot", str(tiny_run), "--time", "soon"]) == 2
+    assert main(["snapshot", str(tiny_run / "nothing")]) == 2
+    for bad in (["--renderer", "povray"], ["--size", "100x50"], ["--size", "big"]):
+        with pytest.raises(SystemExit) as exc:
+            main(["snapshot", str(tiny_run), *bad])
+        assert exc.value.code == 2
+
+
+def test_ovito_renderer(tiny_run, tmp_path):
+    reason = snapshots.ovito_unavailable()
+    if reason:
+        pytest.skip(reason)
+    out = snapshots.snapshot(tiny_run, -1, tmp_path / "o.png", renderer="ovito", size=(480, 240))
+    img = np.asarray(Image.open(out).convert("RGB")).astype(int)
+    assert img.shape == (240, 480, 3)
+    # spheres drawn in the class colours: some pixels near tab:blue (chains) or grey (singles)
+    near = lambda rgb: (np.abs(img - np.array(rgb)).sum(axis=2) < 60).sum()  # noqa: E731
+    assert near((31, 119, 180)) + near((179, 179, 179)) > 200
+
+
+def test_ovito_missing_is_one_clear_error(monkeypatch):
+    monkeypatch.setattr(snapshots, "ovito_unavailable", lambda: "ovito cannot be imported (test)")
+    with pytest.raises(snapshots.SnapshotError, match="renderer 'ovito': ovito cannot be imported"):
+        snapshots._choose("ovito")
+    assert snapshots._choose("auto") == "matplotlib"
+
+
+def test_movie_gif_and_mp4(tiny_run, tmp_path):
+    gif = snapshots.movie(tiny_run, tmp_path / "m.gif", size=(400, 200), fps=5)
+    assert Image.open(gif).n_frames == 4 and Image.open(gif).size == (400, 200)
+    assert main(["movie", str(tiny_run), "-o", str(tmp_path / "m.avi")]) == 2
+    iio = pytest.importorskip("imageio.v2", reason="MP4 needs imageio (pip install \"mrlammps[movie]\")")
+    pytest.importorskip("imageio_ffmpeg", reason="MP4 needs imageio-ffmpeg")
+    assert main(["movie", str(tiny_run), "-o", str(tmp_path / "m.mp4"), "--size", "400x200"]) == 0
+    reader = iio.get_reader(tmp_path / "m.mp4")
+    assert reader.count_frames() == 4 and reader.get_meta_data()["size"] == (400, 200)
