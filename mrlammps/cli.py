@@ -1,4 +1,4 @@
-"""Command line: mrlammps run | render | validate.
+"""Command line of mrlammps: magnetorheological-fluid simulations with LAMMPS (Pei et al. 2020).
 
 Exit codes: 0 success, 1 the simulation failed or was interrupted, 2 bad input.
 """
@@ -326,12 +326,32 @@ def cmd_study(args) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="mrlammps", description=__doc__.splitlines()[0])
-    parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
-    sub = parser.add_subparsers(dest="command")
+class _CommandParser(argparse.ArgumentParser):
+    """A subcommand's parser: its epilog (the example) keeps its line breaks."""
 
-    p = sub.add_parser("run", help="run a scene and print its steady-state shear stress")
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", argparse.RawDescriptionHelpFormatter)
+        super().__init__(*args, **kwargs)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mrlammps", formatter_class=argparse.RawDescriptionHelpFormatter,
+        description="Particle simulations of magnetorheological fluids with LAMMPS (the model of Pei et al. 2020):\n"
+                    "a scene TOML -> a LAMMPS deck run in-process -> steady-state shear stress with its error,\n"
+                    "split by force type, time series, per-atom dumps; sweeps, microstructure, figures.",
+        epilog="a session:\n"
+               "  mrlammps run -o runs/a                       the bundled default scene (about a minute)\n"
+               "  mrlammps analyze runs/a                      clusters, contacts, g(r) from the dumps\n"
+               "  mrlammps snapshot runs/a --time 20ms         a picture of the frame nearest 20 ms\n"
+               "  mrlammps sweep matrix.toml -o sweeps/s -j 2  a condition matrix; then results, plot\n"
+               "exit codes: 0 success, 1 a simulation failed or was interrupted, 2 bad input.\n"
+               "`mrlammps COMMAND -h` shows each command's options and an example.")
+    parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_CommandParser)
+
+    p = sub.add_parser("run", help="run a scene and print its steady-state shear stress",
+                       epilog="example:\n  mrlammps run scene.toml -o runs/a --set friction.mu=2.5 --set field.H_kA_per_m=171")
     _scene_args(p)
     p.add_argument("-o", "--output", help="run directory (default: runs/<scene name>)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing run in the directory")
@@ -339,18 +359,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp")
+    p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp",
+                       epilog="example:\n  mrlammps render scene.toml -o deck/ && cd deck && lmp -in in.lammps")
     _scene_args(p)
     p.add_argument("-o", "--output", required=True, help="directory for the deck")
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_render)
 
-    p = sub.add_parser("analyze", help="microstructure of a run's (or every sweep run's) dumps")
+    p = sub.add_parser("analyze", help="microstructure of a run's (or every sweep run's) dumps",
+                       epilog="example:\n  mrlammps analyze runs/a          (or a sweep directory: every run, then the table)")
     p.add_argument("run_dir", help="a run directory or a sweep directory")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("snapshot", help="PNG of one dump frame: side and top views, spheres to scale, by cluster class",
-                       epilog="example: mrlammps snapshot runs/a --time 20ms --renderer ovito -o a_20ms.png")
+                       epilog="example:\n  mrlammps snapshot runs/a --time 20ms --renderer ovito -o a_20ms.png")
     p.add_argument("run_dir")
     p.add_argument("--time", help="simulated time of the frame, e.g. 20ms, 150us, 0.02 (nearest frame)")
     p.add_argument("--frame", type=int, default=-1, help="frame index (default: -1, the last)")
@@ -362,7 +384,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_snapshot)
 
     p = sub.add_parser("movie", help="MP4 or GIF of every dump frame of a run (same views as snapshot)",
-                       epilog="example: mrlammps movie runs/a -o a.mp4 --fps 6")
+                       epilog="example:\n  mrlammps movie runs/a -o a.mp4 --fps 6")
     p.add_argument("run_dir")
     p.add_argument("-o", "--output", required=True, help="movie file: .mp4 (H.264, imageio-ffmpeg) or .gif")
     p.add_argument("--renderer", choices=("auto", "ovito", "matplotlib"), default="matplotlib",
@@ -371,7 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1200, 600), metavar="WxH", help="pixels (default 1200x600)")
     p.set_defaults(func=cmd_movie)
 
-    p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)")
+    p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)",
+                       epilog="example:\n  mrlammps sweep examples/paper/quick_large_friction.toml -o sweeps/q -j 2   (--dry-run first)")
     p.add_argument("matrix", help="matrix TOML file")
     p.add_argument("-o", "--output", required=True, help="sweep directory")
     p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: cores / ranks)")
@@ -382,11 +405,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
-    p = sub.add_parser("results", help="a sweep's results table")
+    p = sub.add_parser("results", help="a sweep's results table",
+                       epilog="example:\n  mrlammps results sweeps/q")
     p.add_argument("sweep_dir")
     p.set_defaults(func=cmd_results)
 
-    p = sub.add_parser("plot", help="PNG of a sweep: stress against an axis, or time series of runs")
+    p = sub.add_parser("plot", help="PNG of a sweep: stress against an axis, or time series of runs",
+                       epilog="example:\n  mrlammps plot sweeps/q --x friction.mu --group field.H_kA_per_m   (seeds averaged; caption lists the rest)\n  mrlammps plot sweeps/q --timeseries KEY1 KEY2 -o ts.png")
     p.add_argument("sweep_dir")
     p.add_argument("--x", help="axis on the horizontal, e.g. friction.mu")
     p.add_argument("--group", help="one curve per value of this axis (other varying axes: one panel each)")
@@ -397,14 +422,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", help="PNG path")
     p.set_defaults(func=cmd_plot)
 
-    p = sub.add_parser("compare", help="runs side by side: means, significance, time series, dumps")
+    p = sub.add_parser("compare", help="runs side by side: means, significance, time series, dumps",
+                       epilog="example:\n  mrlammps compare runs/a runs/b -o a_vs_b.png")
     p.add_argument("runs", nargs="+")
     p.add_argument("-o", "--output", help="PNG of the overlaid time series (default compare.png)")
     p.add_argument("--rtol", type=float, default=1e-6, help="relative tolerance of the dump comparison")
     p.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (units of d / F_u)")
     p.set_defaults(func=cmd_compare)
 
-    p = sub.add_parser("converge", help="error against run time over numerical settings")
+    p = sub.add_parser("converge", help="error against run time over numerical settings",
+                       epilog="example:\n  mrlammps converge scene.toml --vary timestep=auto/4,auto,2*auto --vary dipole.cutoff_d=3,4,6 -o conv/")
     _scene_args(p)
     p.add_argument("--vary", action="append", required=True, metavar="FIELD=V1,V2,...",
                    help="one axis varied around the scene (repeatable); time steps as auto/4, auto, 2*auto")
@@ -414,14 +441,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_converge)
 
-    p = sub.add_parser("stability", help="stiff and extreme cases under the automatic time step")
+    p = sub.add_parser("stability", help="stiff and extreme cases under the automatic time step",
+                       epilog="example:\n  mrlammps stability -o stab/ --quick")
     p.add_argument("-o", "--output", required=True, help="output directory")
     p.add_argument("--quick", action="store_true", help="three cases, 150 spheres, 2000 steps")
     p.add_argument("-j", "--jobs", type=int)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_stability)
 
-    p = sub.add_parser("study", help="run, analyse and report a matrix (or every matrix in a folder)")
+    p = sub.add_parser("study", help="run, analyse and report a matrix (or every matrix in a folder)",
+                       epilog="example:\n  mrlammps study examples/paper/model_choices.toml -o reports/mc --quick")
     p.add_argument("matrix", help="a matrix file, or a folder of them (e.g. examples/paper)")
     p.add_argument("-o", "--output", required=True, help="report directory")
     p.add_argument("--quick", action="store_true", help="small, short runs: the whole pipeline in minutes")
@@ -429,7 +458,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_study)
 
-    p = sub.add_parser("validate", help="check a scene file; list every problem")
+    p = sub.add_parser("validate", help="check a scene file; list every problem",
+                       epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")
     _scene_args(p)
     p.set_defaults(func=cmd_validate)
     return parser

@@ -91,7 +91,8 @@ class _Progress:
         self.bar.update(steps - self.last)
         self.last = steps
         self.bar.set_postfix_str(
-            f"t={row['time_s'] * 1e3:.2f} ms tau={row['tau_plate_total_Pa']:.3g} Pa z={row['contact_number']:.2f}"
+            f"sim time {row['time_s'] * 1e3:.2f} ms, tau_plate {row['tau_plate_total_Pa']:.3g} Pa, "
+            f"contacts/sphere {row['contact_number']:.2f}"
         )
 
     def close(self) -> None:

@@ -89,3 +89,22 @@ def test_bad_fields_are_refused(tmp_path):
         sweep_figure(results_table(), "no.such")
     with pytest.raises(ValueError, match="no column 'system.phi'"):
         sweep_figure(results_table(), "friction.mu", average=["system.phi"])
+
+
+def test_every_command_has_a_help_text_and_an_example_that_parses():
+    import argparse
+    import shlex
+
+    from mrlammps.cli import build_parser
+
+    parser = build_parser()
+    (sub,) = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    assert len(sub.choices) >= 13
+    for name, p in sub.choices.items():
+        assert p.epilog and p.epilog.startswith("example:"), name
+        first = p.epilog.splitlines()[1].split("&&")[0].split("(")[0]
+        tokens = shlex.split(first)
+        assert tokens[:2] == ["mrlammps", name], (name, tokens)
+        args = parser.parse_args(tokens[1:])  # the example is a valid command line
+        assert args.command == name
+    assert "microstructure" in parser.description and "Pei et al. 2020" in parser.description
