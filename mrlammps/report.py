@@ -40,7 +40,7 @@ def quick_matrix(matrix: Matrix) -> Matrix:
             group = {**group, "run.time_s": [QUICK["run.time_s"] * t / longest for t in group["run.time_s"]]}
         zips.append(group)
     axes = {k: v for k, v in matrix.axes.items() if k not in QUICK or k == "system.n_particles"}
-    return Matrix(name=matrix.name + "-quick", base=base, axes=axes, zips=zips)
+    return Matrix(name=matrix.name + "-quick", base=base, axes=axes, zips=zips, fixed=matrix.fixed)
 
 
 def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = False, jobs: int | None = None,

@@ -57,6 +57,7 @@ class Matrix:
     base: dict[str, Any]
     axes: dict[str, list[Any]] = field(default_factory=dict)
     zips: list[dict[str, list[Any]]] = field(default_factory=list)
+    fixed: list[str] = field(default_factory=list)  # the [set] fields: a column of every results row
 
     @property
     def axis_fields(self) -> list[str]:
@@ -103,7 +104,7 @@ def load_matrix(path: str | Path) -> Matrix:
     if dup:
         raise MatrixError(f"{path}: fields on more than one axis: {sorted(dup)}")
     name = str(data.get("name", path.stem))
-    return Matrix(name=name, base=base, axes=axes, zips=zips)
+    return Matrix(name=name, base=base, axes=axes, zips=zips, fixed=list(data.get("set") or {}))
 
 
 def _toml_value(v: Any) -> str:
@@ -247,9 +248,14 @@ def _die_with_parent() -> None:
 
 
 def write_manifest(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec]) -> None:
+    def value(dotted: str) -> Any:  # from the resolved base, so a quick study records its own N, time
+        section, _, key = dotted.partition(".")
+        return (matrix.base.get(section) or {}).get(key)
+
     manifest = {
         "name": matrix.name,
         "axes": matrix.axis_fields,
+        "set": {f: value(f) for f in matrix.fixed if f not in matrix.axis_fields},
         "runs": [{"key": s.key, "values": s.values, "dir": f"{RUNS}/{s.key}"} for s in specs],
     }
     _atomic_write(sweep_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
@@ -262,6 +268,7 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
     rows = []
     for run in manifest["runs"]:
         row: dict[str, Any] = dict(run["values"])
+        row.update(manifest.get("set") or {})  # fixed conditions: a row describes its run on its own
         row["key"] = run["key"]
         summary_path = sweep_dir / run["dir"] / "summary.json"
         if summary_path.exists():
