@@ -2,6 +2,7 @@
 (the wheel's liblammps needs MPICH's libmpi.so.12, which nothing puts on the loader path;
 mrlammps-lammps-mpi.pth + mrlammps/_mpi_hook.py preload it on the first `import lammps`)."""
 
+import os
 import site
 import subprocess
 import sys
@@ -15,7 +16,10 @@ USER_SCRIPT = "import lammps; lammps.lammps(cmdargs=['-screen', 'none', '-log', 
 
 
 def run(code: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    # a user's shell: without the LD_LIBRARY_PATH that importing lammps.executable (the
+    # wheel's lmp launcher, used by other tests) adds to this process's environment
+    env = {k: v for k, v in os.environ.items() if k != "LD_LIBRARY_PATH"}
+    return subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, env=env)
 
 
 def installed_pth() -> Path | None:
