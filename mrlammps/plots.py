@@ -9,7 +9,6 @@ what was averaged and what the error bars mean.
 
 from __future__ import annotations
 
-import itertools
 import textwrap
 import tomllib
 from dataclasses import dataclass, field

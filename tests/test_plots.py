@@ -4,7 +4,6 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from mrlammps.cli import main
 from mrlammps.plots import label, sweep_figure
 
 

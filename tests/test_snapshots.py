@@ -8,12 +8,12 @@ import numpy as np
 import pytest
 from PIL import Image
 
+from mrlammps import snapshots
 from mrlammps.analysis import CLASSES, write_lammps_dump
 from mrlammps.cli import main
 from mrlammps.dumps import open_dump
 from mrlammps.scene import load_scene
 from mrlammps.simulation import run_scene
-from mrlammps import snapshots
 
 
 @pytest.fixture(scope="module")
