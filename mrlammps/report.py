@@ -40,7 +40,7 @@ def quick_matrix(matrix: Matrix) -> Matrix:
             group = {**group, "run.time_s": [QUICK["run.time_s"] * t / longest for t in group["run.time_s"]]}
         zips.append(group)
     axes = {k: v for k, v in matrix.axes.items() if k not in QUICK or k == "system.n_particles"}
-    return Matrix(name=matrix.name + "-quick", base=base, axes=axes, zips=zips)
+    return Matrix(name=matrix.name + "-quick", base=base, axes=axes, zips=zips, fixed=matrix.fixed)
 
 
 def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = False, jobs: int | None = None,
@@ -71,7 +71,7 @@ def _fmt(mean: float, sem: float) -> str:
 
 def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: Path, quick: bool) -> Path:
     from mrlammps.analysis import snapshot  # noqa: PLC0415
-    from mrlammps.plots import plot_split, plot_sweep  # noqa: PLC0415
+    from mrlammps.plots import fixed_conditions, plot_split, plot_sweep  # noqa: PLC0415
     from mrlammps.sweep import friction_optima  # noqa: PLC0415
 
     fig_dir = out_dir / "figures"
@@ -129,8 +129,10 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
     if axes and len(done):
         x = MU_AXIS if MU_AXIS in axes else axes[0]
         others = [a for a in axes if a not in (x, "system.seed")]
+        fixed = fixed_conditions([out_dir / RUNS / key for key in done["key"]])
         for y in ("tau_plate_total_Pa", "tau_paper_total_Pa"):
-            png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y)
+            png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y,
+                             fixed=fixed)
             lines.append(f"![{y} against {x}](figures/{png.name})")
     if len(done):
         first = out_dir / RUNS / done["key"].iloc[0]

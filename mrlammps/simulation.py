@@ -94,7 +94,8 @@ class _Progress:
         self.bar.update(now_ms - self.last)
         self.last = now_ms
         self.bar.set_postfix_str(
-            f"step {steps}, tau_plate {row['tau_plate_total_Pa']:.3g} Pa, contacts/sphere {row['contact_number']:.2f}"
+            f"sim time {row['time_s'] * 1e3:.2f} ms (step {steps}), tau_plate {row['tau_plate_total_Pa']:.3g} Pa, "
+            f"contacts/sphere {row['contact_number']:.2f}"
         )
 
     def close(self) -> None:
