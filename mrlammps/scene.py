@@ -43,7 +43,9 @@ PRESET_FRICTION = {"general-coarse": 0.27, "Fe3O4@SiO2": 0.227}
 
 
 class _Section(BaseModel):
-    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False)
+    # strict: TOML has real numbers and booleans, so "60", "0.5", "off" or true for a number
+    # are mistakes, not values to coerce (an integer is still accepted for a float field).
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, strict=True)
 
 
 class Material(_Section):
@@ -233,7 +235,11 @@ class Run(_Section):
 class Scene(_Section):
     """One condition of the model; see README.md for every field."""
 
-    name: str = Field("scene", pattern=r"^[A-Za-z0-9_.+-]{1,64}$", description="label (letters, digits, _.+-)")
+    # A file name (the default run directory is runs/<name>): never "." or "..", no leading dot.
+    name: str = Field(
+        "scene", pattern=r"^[A-Za-z0-9_+-][A-Za-z0-9_.+-]{0,63}$",
+        description="label and default run directory name (letters, digits, _.+-; not starting with a dot)",
+    )
     material: Material = Material()
     friction: Friction = Friction()
     field: FieldSpec = FieldSpec()
@@ -250,7 +256,7 @@ class Scene(_Section):
         # A material preset also carries the paper's friction coefficient, unless one is given.
         if isinstance(data, dict):
             preset = (data.get("material") or {}).get("preset") if isinstance(data.get("material"), dict) else None
-            if preset in PRESET_FRICTION:
+            if preset in PRESET_FRICTION and isinstance(data.get("friction", {}), dict):
                 friction = dict(data.get("friction") or {})
                 friction.setdefault("mu", PRESET_FRICTION[preset])
                 data = {**data, "friction": friction}
@@ -333,11 +339,36 @@ class SceneError(ValueError):
         super().__init__(f"{source}: {len(problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in problems))
 
 
+_TYPE_ERRORS = {"float_type", "int_type", "bool_type", "string_type", "int_from_float", "literal_error"}
+
+
+def _merge_union_errors(errors: list[dict]) -> list[dict]:
+    """One error per field for a union (``float | "auto"``): pydantic reports each member under
+    a tag such as ``run.timestep_s.float``; join them into one line for ``run.timestep_s``."""
+    merged: dict[tuple, dict] = {}
+    out = []
+    for err in errors:
+        loc = tuple(err["loc"])
+        if len(loc) > 1 and isinstance(loc[-1], str) and not loc[-1].isidentifier() or (
+            len(loc) > 2 and loc[-1] in ("float", "int", "bool", "str", "none")
+        ):
+            base = loc[:-1]
+            if base in merged:
+                merged[base]["msg"] += " or " + err["msg"].removeprefix("Input should be ")
+                continue
+            err = {**err, "loc": base}
+            merged[base] = err
+        out.append(err)
+    return out
+
+
 def _format_errors(exc: ValidationError) -> list[str]:
     lines = []
-    for err in exc.errors():
+    for err in _merge_union_errors(exc.errors()):
         loc = ".".join(str(p) for p in err["loc"])
         msg = err["msg"].removeprefix("Value error, ")
+        if err["type"] in _TYPE_ERRORS and isinstance(err.get("input"), (str, bool)) and err["type"] != "string_type":
+            msg += " (TOML types: numbers and true/false are written without quotes)"
         if err["type"] == "extra_forbidden":
             lines.append(f"{loc}: unknown key (check the spelling; README lists every field)")
             continue
@@ -365,6 +396,12 @@ def read_scene_dict(path: str | Path) -> dict[str, Any]:
             return tomllib.load(fh)
     except FileNotFoundError:
         raise SceneError([f"no such file: {path}"], str(path)) from None
+    except IsADirectoryError:
+        raise SceneError([f"{path} is a directory, not a scene file"], str(path)) from None
+    except UnicodeDecodeError as exc:
+        raise SceneError([f"not UTF-8 text (TOML files are UTF-8): {exc.reason} at byte {exc.start}"], str(path)) from None
+    except OSError as exc:
+        raise SceneError([f"cannot read: {exc.strerror or exc}"], str(path)) from None
     except tomllib.TOMLDecodeError as exc:
         raise SceneError([f"not valid TOML: {exc}"], str(path)) from None
 
@@ -390,9 +427,9 @@ def apply_overrides(data: dict[str, Any], overrides: list[str]) -> dict[str, Any
         path, value = parse_override(text)
         node = data
         for part in path[:-1]:
-            node = node.setdefault(part, {})
-            if not isinstance(node, dict):
+            if not isinstance(node.setdefault(part, {}), dict):
                 raise SceneError([f"--set {text!r}: {part!r} is not a section"], "--set")
+            node = node[part]
         node[path[-1]] = value
     return data
 
