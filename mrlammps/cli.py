@@ -6,13 +6,20 @@ Exit codes: 0 success, 1 the simulation failed or was interrupted, 2 bad input.
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
+import re
 import sys
 from pathlib import Path
 
 from mrlammps import __version__
 from mrlammps.deck import DeckError, build_deck
 from mrlammps.scene import SceneError, load_scene
-from mrlammps.sweep import MatrixError
+from mrlammps.sweep import MatrixError, SweepInterrupted
+
+
+class UsageError(ValueError):
+    """A wrong argument or path on the command line: one line, exit code 2."""
 
 
 def _scene_args(p: argparse.ArgumentParser) -> None:
@@ -33,17 +40,32 @@ def cmd_validate(args) -> int:
     return 0
 
 
+def _input_outside(scene_path: str | None, out: Path) -> None:
+    """A run or render never writes over its input: the scene file must not lie in the output
+    directory (which gets the resolved scene.toml, and which --overwrite empties)."""
+    if not scene_path:
+        return
+    source, target = Path(scene_path).resolve(), out.resolve()
+    if target == source.parent or target in source.parents:
+        raise UsageError(f"the scene file {scene_path} is inside the output directory {out}, which the run "
+                         "writes (its own scene.toml) and --overwrite empties; use another -o")
+
+
 def cmd_render(args) -> int:
-    from mrlammps.simulation import prepare, resolve_plugin  # noqa: PLC0415
+    from mrlammps.simulation import clear_run_dir, cost_line, prepare, resolve_plugin, run_dir_lock  # noqa: PLC0415
 
     scene = _load(args)
-    plugin_path, note = resolve_plugin(allow_build=not args.no_plugin)
     out = Path(args.output)
+    _input_outside(args.scene, out)
+    plugin_path, note = resolve_plugin(allow_build=not args.no_plugin)
     try:
-        deck = prepare(scene, out, plugin_path)
+        with run_dir_lock(out):
+            clear_run_dir(out, args.overwrite)
+            deck = prepare(scene, out, plugin_path)
     except DeckError as exc:
         raise DeckError(f"{exc}. ({note})") from None
-    print(f"wrote {out / 'in.lammps'} ({deck.total_steps} steps, dt = {deck.timestep.dt_s:.3g} s; {note})")
+    print(f"wrote {out / 'in.lammps'} ({note})")
+    print(cost_line(deck))
     print(f"run it with: cd {out} && lmp -in in.lammps")
     return 0
 
@@ -53,21 +75,56 @@ def cmd_run(args) -> int:
 
     scene = _load(args)
     out = Path(args.output) if args.output else Path("runs") / scene.name
-    if (out / "summary.json").exists() and not args.overwrite:
-        print(f"error: {out} already holds a run; use --overwrite or another -o", file=sys.stderr)
-        return 2
-    result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True)
+    _input_outside(args.scene, out)
+    result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True,
+                       overwrite=args.overwrite)
+    if result.status == "interrupted":
+        _ignore_further_interrupts()
     if result.rank == 0:  # under mpirun every rank returns the same result
         print(report(result))
     return 0 if result.ok else 1
 
 
+def _ignore_further_interrupts() -> None:
+    """After Ctrl-C the command only reports and exits: more Ctrl-Cs of the same burst must not
+    kill it half-way (Python's finalization would otherwise die of them silently)."""
+    import signal  # noqa: PLC0415
+    import threading  # noqa: PLC0415
+
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+
+_TIME = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us)\s*$")
+
+
 def _parse_time_s(text: str) -> float:
-    units = {"ms": 1e-3, "us": 1e-6, "s": 1.0}
-    for suffix, factor in units.items():
-        if text.endswith(suffix):
-            return float(text[: -len(suffix)]) * factor
-    return float(text)
+    """'50ms', '20us', '0.05s' -> seconds; anything else (no unit, a typo) is refused."""
+    match = _TIME.match(text)
+    if not match:
+        raise UsageError(f"--time {text!r}: give a simulated time with a unit (s, ms or us), e.g. 50ms")
+    return float(match.group(1)) * {"s": 1.0, "ms": 1e-3, "us": 1e-6}[match.group(2)]
+
+
+def _run_summary(run_dir: Path) -> dict:
+    import json  # noqa: PLC0415
+
+    path = run_dir / "summary.json"
+    if not path.is_file():
+        raise UsageError(f"{run_dir} is not a run directory (no summary.json)")
+    try:
+        return json.loads(path.read_text())
+    except (ValueError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{path} is damaged ({exc}); rerun into this directory with --overwrite") from None
+
+
+def _failure_note(summary: dict, who: str) -> str | None:
+    """One line saying that a run did not complete, or None if it did."""
+    status = summary.get("status")
+    if status == "completed":
+        return None
+    error = f": {summary['error']}" if summary.get("error") else ""
+    return f"note: {who} {status}{error}"
 
 
 def _analyze_one(run_dir: Path):
@@ -103,7 +160,15 @@ def cmd_analyze(args) -> int:
     if not (target / "summary.json").exists():
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
         return 2
+    summary = _run_summary(target)
     frame = _analyze_one(target)
+    note = _failure_note(summary, f"the run {target}")
+    if note:
+        print(note)
+        print(f"note: its dump ends at the failure: {len(frame)} frame(s) up to t = "
+              f"{frame['time_s'].iloc[-1] * 1e3:.3g} ms, not a steady state")
+    elif len(frame) < 2:
+        print(f"note: only {len(frame)} dump frame: no steady state (raise run.dump_frames)")
     last = frame.iloc[-1]
     print(f"{target}: {len(frame)} frames analysed -> structure.parquet, structure_summary.json, structure.png "
           "(also added to summary.json under \"structure\")")
@@ -115,18 +180,26 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_snapshot(args) -> int:
-    import json  # noqa: PLC0415
-
     from mrlammps.analysis import snapshot  # noqa: PLC0415
     from mrlammps.dumps import open_dump  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     frame = args.frame
-    if args.time is not None:
-        dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
-        target = _parse_time_s(args.time)
-        steps = [int(ts.data["step"]) for ts in open_dump(run_dir).trajectory]
-        frame = min(range(len(steps)), key=lambda k: abs(steps[k] * dt_s - target))
+    summary = _run_summary(run_dir)
+    target = _parse_time_s(args.time) if args.time is not None else None
+    if not (run_dir / "dump.lammpstrj").is_file():
+        raise UsageError(f"{run_dir} has no dump (run.dump_frames = 0)")
+    steps = [int(ts.data["step"]) for ts in open_dump(run_dir).trajectory]
+    if target is not None:
+        dt_s = summary["timestep"]["dt_s"]
+        times = [st * dt_s for st in steps]
+        slack = (times[-1] - times[0]) / max(1, len(times) - 1) / 2  # half a frame spacing
+        if not times[0] - slack <= target <= times[-1] + slack:
+            raise UsageError(f"--time {args.time}: the dump's frames cover {times[0] * 1e3:.4g}-"
+                             f"{times[-1] * 1e3:.4g} ms")
+        frame = min(range(len(steps)), key=lambda k: abs(times[k] - target))
+    if not -len(steps) <= frame < len(steps):
+        raise UsageError(f"--frame {frame}: the dump has {len(steps)} frames (0 to {len(steps) - 1}; -1 is the last)")
     path = snapshot(run_dir, frame=frame, out_png=args.output)
     print(f"wrote {path}")
     return 0
@@ -136,9 +209,14 @@ def cmd_sweep(args) -> int:
     from mrlammps.sweep import run_sweep  # noqa: PLC0415
 
     table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, scheduler=args.scheduler,
-                      retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet)
+                      retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet,
+                      merge=args.merge)
     if args.dry_run:
-        print(f"{len(table)} runs; decks under {Path(args.output) / 'runs'}/<key>/deck:")
+        from mrlammps.simulation import format_duration  # noqa: PLC0415
+
+        print(f"{len(table)} runs; decks under {Path(args.output) / 'runs'}/<key>/deck; "
+              f"{int(table['steps'].sum())} steps in all, estimated wall time "
+              f"~{format_duration(float(table['estimated_wall_s'].sum()))} on one core:")
     print(_results_text(table))
     failed = int((table["status"] == "failed").sum()) if "status" in table else 0
     if failed:
@@ -151,7 +229,8 @@ def _results_text(table) -> str:
 
     axes = [c for c in table.columns if "." in c]
     shown = axes + ["status"]
-    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "contact_number", "wall_s"):
+    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "contact_number", "wall_s", "steps",
+                "estimated_wall_s"):
         if col in table.columns:
             shown.append(col)
     with pd.option_context("display.width", 200, "display.max_rows", 500, "display.float_format", "{:.4g}".format):
@@ -159,12 +238,14 @@ def _results_text(table) -> str:
 
 
 def cmd_results(args) -> int:
-    from mrlammps.sweep import collect  # noqa: PLC0415
+    from mrlammps.sweep import MANIFEST, collect  # noqa: PLC0415
 
+    if not (Path(args.sweep_dir) / MANIFEST).is_file():
+        raise UsageError(f"{args.sweep_dir} is not a sweep directory (no {MANIFEST}); give the -o of a sweep")
     table = collect(args.sweep_dir)
     print(_results_text(table))
     optima = Path(args.sweep_dir) / "optima.csv"
-    if optima.exists():
+    if optima.exists() and optima.stat().st_size > 1:  # empty: fewer than two mu values done
         import pandas as pd  # noqa: PLC0415
 
         print("\noptimal friction coefficient per group (16-84 % bootstrap range):")
@@ -202,10 +283,11 @@ def cmd_compare(args) -> int:
     from mrlammps.plots import plot_timeseries  # noqa: PLC0415
 
     runs = [Path(r) for r in args.runs]
-    for r in runs:
-        if not (r / "summary.json").exists():
-            print(f"error: {r} is not a run directory (no summary.json)", file=sys.stderr)
-            return 2
+    summaries = [_run_summary(r) for r in runs]
+    for k, (r, summary) in enumerate(zip(runs, summaries)):
+        note = _failure_note(summary, f"run_{k} ({r})")
+        if note:
+            print(note + "; its steady-state values are missing (NaN) or come from a partial run")
     means = compare_means(runs)
     with pd.option_context("display.width", 220, "display.max_rows", 500, "display.float_format", "{:.4g}".format):
         print("steady-state means (run 0 is the reference; significant: |z| > 2):")
@@ -297,6 +379,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp")
     _scene_args(p)
     p.add_argument("-o", "--output", required=True, help="directory for the deck")
+    p.add_argument("--overwrite", action="store_true", help="replace a run held in the directory")
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_render)
 
@@ -319,6 +402,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
     p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")
+    p.add_argument("--merge", action="store_true",
+                   help="add this matrix's runs to a sweep directory made by another matrix")
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_sweep)
 
@@ -378,17 +463,31 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.command is None:
         args = parser.parse_args(["run", *(argv or [])])
+    from mrlammps.simulation import RunDirectoryError  # noqa: PLC0415
+
     try:
-        return args.func(args)
-    except SceneError as exc:
+        code = args.func(args)
+        sys.stdout.flush()  # a closed pipe shows here, not at exit
+        return code
+    except (SceneError, DeckError, MatrixError, RunDirectoryError, UsageError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    except DeckError as exc:
-        print(f"error: {exc}", file=sys.stderr)
+    except OSError as exc:
+        if isinstance(exc, BrokenPipeError):  # `mrlammps results ... | head`: the reader has gone
+            with contextlib.suppress(OSError, ValueError):
+                os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+            return 1
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 2
-    except MatrixError as exc:
-        print(f"error: {exc}", file=sys.stderr)
-        return 2
+    except SweepInterrupted as exc:
+        _ignore_further_interrupts()
+        print(f"interrupted: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        _ignore_further_interrupts()
+        print("interrupted (Ctrl-C)", file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":

@@ -26,6 +26,11 @@ DUMP_FILE = "dump.lammpstrj"
 TABLE_POINTS = 4000
 NEIGHBOR_SKIN_D = 0.1  # d; fastest of 0.05..0.8 at the base condition (bench/bench_neighbor.py)
 TARGET_SAMPLES = 400
+# LAMMPS refuses `run N` (and thermo/dump intervals) above 2^31 - 1 ("Invalid run command N
+# value"): a longer standalone run is written as several run commands.
+MAX_RUN_STEPS = 2**31 - 1
+# Fewest samples in the averaging window that give a blocked standard error (results.MIN_BLOCKS).
+MIN_WINDOW_SAMPLES = 8
 
 # LAMMPS sub-style names of each force contribution.
 DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/dipole/sf"}
@@ -99,6 +104,35 @@ def _environment() -> jinja2.Environment:
 def _num(x: float) -> str:
     """A float as LAMMPS reads it, with all its digits."""
     return repr(float(x))
+
+
+def run_commands(total_steps: int) -> list[int]:
+    """Step counts of the standalone `run` commands: total_steps in pieces LAMMPS accepts."""
+    full, rest = divmod(total_steps, MAX_RUN_STEPS)
+    return [MAX_RUN_STEPS] * full + ([rest] if rest else [])
+
+
+def check_sampling(scene: Scene, dt_s: float, total_steps: int, sample_every: int,
+                   min_samples: int = MIN_WINDOW_SAMPLES) -> None:
+    """Refuse (DeckError) a run shorter than one time step, or whose averaging window holds
+    fewer than ``min_samples`` samples (too few for an error bar), before anything runs."""
+    if scene.run.time_s < dt_s * (1 - 1e-9):
+        raise DeckError(
+            f"run.time_s = {scene.run.time_s:g} s is shorter than one time step ({dt_s:.3g} s): "
+            f"give at least {MIN_WINDOW_SAMPLES * dt_s:.3g} s"
+        )
+    if sample_every > MAX_RUN_STEPS:
+        raise DeckError(f"{sample_every} steps between samples exceed LAMMPS's limit {MAX_RUN_STEPS}: "
+                        "shorten run.time_s or set run.sample_every_steps")
+    # Samples are taken at steps 0, s, 2s, ... and at the last step; the window is t >= average_from.
+    first = math.ceil(scene.average_from / (sample_every * dt_s) - 1e-9)
+    in_window = max(0, math.ceil(total_steps / sample_every) - first) + 1
+    if in_window < min_samples:
+        raise DeckError(
+            f"the averaging window ({scene.average_from:.3g}-{scene.run.time_s:.3g} s) holds {in_window} samples "
+            f"(one every {sample_every} steps of {dt_s:.3g} s), fewer than the {min_samples} an error bar "
+            "needs: lower run.sample_every_steps, lengthen run.time_s or move run.average_from_s earlier"
+        )
 
 
 def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -> Deck:
@@ -320,7 +354,7 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     }
     env = _environment()
     body = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=None)
-    full = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=total_steps)
+    full = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=run_commands(total_steps))
     assert full.startswith(body)
     return Deck(
         scene=scene,

@@ -359,6 +359,9 @@ def run_deck(
                 status = "interrupted"
             except SimulationFailed as exc:
                 status, error = "failed", str(exc)
+            except Exception as exc:  # noqa: BLE001  - LAMMPS stopped in the deck's setup (before any chunk)
+                what, advice = _explain_lammps_error(str(exc), deck)
+                status, error = "failed", str(SimulationFailed(what, advice, steps_done))
     finally:
         with contextlib.suppress(Exception):
             lmp.close()

@@ -7,9 +7,14 @@
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import json
+import math
 import os
+import signal
 import sys
+import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +23,8 @@ from typing import Any
 import pandas as pd
 
 from mrlammps import PHYSICS_VERSION, __version__
-from mrlammps.deck import DUMP_FILE, Deck, DeckError, build_deck
+from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_FILE, Deck, DeckError, build_deck,
+                           check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.results import format_table, headline, steady_state
 from mrlammps.scene import Scene
@@ -26,6 +32,22 @@ from mrlammps.tomlio import dumps_toml
 
 SUMMARY_FILE = "summary.json"
 SCENE_FILE = "scene.toml"
+RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directory
+SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.sweep), kept when a directory is emptied
+# What a run leaves (besides its deck): any of these means the directory holds a run.
+RUN_MARKERS = (SUMMARY_FILE, TIMESERIES_FILE, "timeseries.parquet", LOG_FILE, DUMP_FILE)
+DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE)
+# Kinds of file mrlammps writes into a run directory (deck, tables, logs, analysis, plots).
+# --overwrite empties a directory only if it holds nothing else: never a user's own files.
+OWN_SUFFIXES = {".lammps", ".lammpstrj", ".table", ".toml", ".csv", ".parquet", ".json", ".png", ".tmp", ".lock"}
+# One core, measured (bench/parallel_results.txt, N = 2000 at the base condition): cost per
+# particle and step of the package route and of plain LAMMPS (native styles, fix move).
+SECONDS_PER_PARTICLE_STEP = {"plugin": 0.66e-6, "fix-move": 1.08e-6}
+
+
+class RunDirectoryError(ValueError):
+    """The run directory cannot take this run: it holds another run (and overwriting was not
+    asked for), another process is writing into it, or it holds files mrlammps did not write."""
 
 
 @dataclass
@@ -53,6 +75,99 @@ def resolve_plugin(allow_build: bool = True) -> tuple[str | None, str]:
         return None, f"package plugin unavailable ({exc}); plain LAMMPS route"
 
 
+def holds_run(run_dir: str | Path) -> bool:
+    """True if ``run_dir`` holds (part of) a run: a summary, a time series, a log or a dump."""
+    return any((Path(run_dir) / name).exists() for name in RUN_MARKERS)
+
+
+def foreign_entries(run_dir: Path) -> list[str]:
+    """Entries of ``run_dir`` that mrlammps does not write (folders, other kinds of file)."""
+    return sorted(p.name for p in run_dir.iterdir()
+                  if p.is_dir() or p.suffix not in OWN_SUFFIXES and p.name not in (RUN_LOCK, SWEEP_LOCK))
+
+
+def clear_run_dir(run_dir: str | Path, overwrite: bool) -> None:
+    """Make ``run_dir`` ready for a new run or deck, so that nothing of an earlier one stays:
+    a directory that holds a run is refused unless ``overwrite``, and then emptied (only if
+    everything in it is of the kinds mrlammps writes); a bare deck (render) is replaced."""
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        return
+    if holds_run(run_dir):
+        if not overwrite:
+            raise RunDirectoryError(f"{run_dir} already holds a run; use --overwrite (overwrite=True) "
+                                    "to replace it, or another output directory")
+        foreign = foreign_entries(run_dir)
+        if foreign:
+            raise RunDirectoryError(
+                f"{run_dir} holds a run and files mrlammps did not write ({', '.join(foreign[:5])}); "
+                "--overwrite empties a run directory, so move those away or use another output directory"
+            )
+        for child in run_dir.iterdir():
+            if child.name not in (RUN_LOCK, SWEEP_LOCK):
+                child.unlink()
+    else:
+        for name in DECK_FILES:  # a deck of an earlier render: its vdW table may not be rewritten
+            with contextlib.suppress(FileNotFoundError):
+                (run_dir / name).unlink()
+
+
+@contextlib.contextmanager
+def run_dir_lock(run_dir: str | Path):
+    """Exclusive lock on ``run_dir`` (created if needed) while a run or render writes into it;
+    a second process is refused at once. Released by the OS if the process dies."""
+    run_dir = Path(run_dir)
+    created = not run_dir.exists()
+    try:
+        run_dir.mkdir(parents=True, exist_ok=True)
+        fh = open(run_dir / RUN_LOCK, "a+")
+    except OSError as exc:
+        raise RunDirectoryError(f"cannot write into {run_dir}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            fh.seek(0)
+            holder = fh.read().strip() or "?"
+            raise RunDirectoryError(f"another mrlammps process (pid {holder}) is writing into {run_dir}; "
+                                    "wait for it to finish or use another output directory") from None
+        fh.seek(0)
+        fh.truncate()
+        fh.write(f"{os.getpid()}\n")
+        fh.flush()
+        try:
+            yield run_dir
+        except BaseException:
+            if created and [p.name for p in run_dir.iterdir()] == [RUN_LOCK]:  # refused before writing
+                (run_dir / RUN_LOCK).unlink()
+                run_dir.rmdir()
+            raise
+    finally:
+        fh.close()
+
+
+def estimated_wall_s(deck: Deck) -> float:
+    """Rough wall time of ``deck`` on one core, s (measured cost per particle-step at the base
+    condition; scales with the neighbour count, so denser or longer-ranged scenes take longer)."""
+    per = SECONDS_PER_PARTICLE_STEP.get(deck.integrator, SECONDS_PER_PARTICLE_STEP["fix-move"])
+    return deck.total_steps * deck.scene.system.n_particles * per
+
+
+def format_duration(seconds: float) -> str:
+    if not math.isfinite(seconds):
+        return "?"
+    for unit, size in (("days", 86400.0), ("h", 3600.0), ("min", 60.0)):
+        if seconds >= size:
+            return f"{seconds / size:.3g} {unit}"
+    return f"{seconds:.2g} s"
+
+
+def cost_line(deck: Deck) -> str:
+    """'N steps (dt = ...), estimated wall time ~T on one core' for render and --dry-run."""
+    return (f"{deck.total_steps} steps (dt = {deck.timestep.dt_s:.3g} s, {deck.scene.system.n_particles} spheres), "
+            f"estimated wall time ~{format_duration(estimated_wall_s(deck))} on one core")
+
+
 def _atomic_write(path: Path, text: str) -> None:
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(text)
@@ -60,23 +175,32 @@ def _atomic_write(path: Path, text: str) -> None:
 
 
 def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None, *,
-            write: bool = True) -> Deck:
-    """Build the deck and (``write``: rank 0 under mpirun) write it and the resolved scene."""
+            write: bool = True, min_window_samples: int = MIN_WINDOW_SAMPLES) -> Deck:
+    """Build the deck and (``write``: rank 0 under mpirun) write it and the resolved scene.
+    A run shorter than a time step, or with fewer than ``min_window_samples`` samples in its
+    averaging window, is refused (DeckError)."""
     run_dir = Path(run_dir)
     run_dir.mkdir(parents=True, exist_ok=True)
     deck = build_deck(scene, plugin_path, positions_d)
+    check_sampling(scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, min_window_samples)
     if write:
         deck.write(run_dir)
         _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
     return deck
 
 
+PLAIN_PROGRESS_LINES = 10  # without a terminal: one line per tenth of the run
+
+
 class _Progress:
-    """tqdm bar in simulated time, with steps/s and ETA; silent when not wanted."""
+    """tqdm bar in simulated time, with steps/s and ETA, on a terminal; a few plain lines
+    when stdout or stderr is not a terminal (a log file); silent when not wanted."""
 
     def __init__(self, deck: Deck, enabled: bool):
         self.bar = None
-        if enabled:
+        self.plain = enabled and not (sys.stderr.isatty() and sys.stdout.isatty())
+        self.deck, self.started, self.next_line = deck, time.perf_counter(), 1
+        if enabled and not self.plain:
             from tqdm import tqdm  # noqa: PLC0415
 
             self.bar = tqdm(
@@ -86,13 +210,28 @@ class _Progress:
         self.last = 0
 
     def __call__(self, row: dict[str, float], steps: int) -> None:
+        if self.plain:
+            self._line(row, steps)
         if self.bar is None:
             return
         self.bar.update(steps - self.last)
         self.last = steps
         self.bar.set_postfix_str(
-            f"t={row['time_s'] * 1e3:.2f} ms tau={row['tau_plate_total_Pa']:.3g} Pa z={row['contact_number']:.2f}"
+            f"t={row['time_s'] * 1e3:.2f} ms tau={row['tau_plate_total_Pa']:.3g} Pa z={row['contact_number']:.2f}",
+            refresh=False,  # the bar redraws at its own pace (mininterval), not at every sample
         )
+
+    def _line(self, row: dict[str, float], steps: int) -> None:
+        total = self.deck.total_steps
+        if steps * PLAIN_PROGRESS_LINES < self.next_line * total:
+            return
+        self.next_line = steps * PLAIN_PROGRESS_LINES // total + 1
+        wall = time.perf_counter() - self.started
+        rate = steps / wall if wall > 0 else float("nan")
+        eta = (total - steps) / rate if rate > 0 else float("nan")
+        print(f"{self.deck.scene.name}: {100 * steps // total:3d}% {steps}/{total} steps, t = "
+              f"{row['time_s'] * 1e3:.3g} ms, tau = {row['tau_plate_total_Pa']:.3g} Pa, {rate:.0f} steps/s, "
+              f"ETA {format_duration(eta)}", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
@@ -106,13 +245,80 @@ def run_scene(
     progress: bool = False,
     plugin_path: str | None | bool = True,
     positions_d=None,
+    overwrite: bool = False,
+    min_window_samples: int = MIN_WINDOW_SAMPLES,
 ) -> RunResult:
     """Run one scene into ``run_dir`` and write timeseries.csv/.parquet and summary.json.
     ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path.
     ``positions_d``: optional initial positions (units of d) instead of random insertion.
+    A directory that already holds a run raises RunDirectoryError unless ``overwrite``
+    (then it is emptied first, as with the CLI's --overwrite); so does a directory another
+    process is writing into. Ctrl-C stops the run after the current chunk (status
+    "interrupted"); further Ctrl-Cs are ignored until summary.json is written.
+    ``min_window_samples``: a run whose averaging window holds fewer samples is refused
+    (DeckError) before it starts; 0 for deliberate one-step runs (a static stress).
 
     Under ``mpirun -np K`` every rank runs this; one simulation is spread over the K ranks,
     only rank 0 writes files and shows progress, and every rank returns the same result."""
+    rank, _ = mpi_world()
+    with contextlib.ExitStack() as stack:
+        if rank == 0:
+            stack.enter_context(run_dir_lock(run_dir))
+            clear_run_dir(run_dir, overwrite)
+        stack.enter_context(_INTERRUPTS.guard())
+        return _run_scene(scene, run_dir, progress=progress, plugin_path=plugin_path, positions_d=positions_d,
+                          min_window_samples=min_window_samples)
+
+
+REPEAT_INTERRUPT_GRACE_S = 2.0  # Ctrl-Cs this soon after an interrupted run are part of the same burst
+
+
+class _InterruptGuard:
+    """SIGINT during a run: the first raises KeyboardInterrupt (the engine stops after its
+    chunk); repeated ones, during the run and for REPEAT_INTERRUPT_GRACE_S after it, are
+    ignored, so that a burst of Ctrl-Cs cannot stop summary.json from being written. A later
+    Ctrl-C restores the earlier handler and is passed on to it."""
+
+    def __init__(self) -> None:
+        self.seen = self.active = False
+        self.until = 0.0
+        self.previous: Any = signal.default_int_handler
+
+    def handler(self, signum, frame) -> None:
+        if not self.seen:
+            self.seen = True
+            raise KeyboardInterrupt
+        if self.active or time.monotonic() < self.until:
+            return
+        signal.signal(signal.SIGINT, self.previous)
+        if callable(self.previous):
+            self.previous(signum, frame)
+        elif self.previous == signal.SIG_DFL:
+            os.kill(os.getpid(), signum)
+
+    @contextlib.contextmanager
+    def guard(self):
+        if threading.current_thread() is not threading.main_thread():
+            yield  # signal handlers can only be set in the main thread
+            return
+        self.seen, self.active = False, True
+        previous = signal.signal(signal.SIGINT, self.handler)
+        self.previous = signal.default_int_handler if previous is None else previous
+        try:
+            yield
+        finally:
+            self.active = False
+            if self.seen:
+                self.until = time.monotonic() + REPEAT_INTERRUPT_GRACE_S
+            else:
+                signal.signal(signal.SIGINT, self.previous)
+
+
+_INTERRUPTS = _InterruptGuard()
+
+
+def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path: str | None | bool,
+               positions_d, min_window_samples: int) -> RunResult:
     run_dir = Path(run_dir)
     rank, nranks = mpi_world()
     if plugin_path is True:
@@ -122,7 +328,7 @@ def run_scene(
     else:
         plugin_note = "package plugin loaded"
     try:
-        deck = prepare(scene, run_dir, plugin_path, positions_d, write=rank == 0)
+        deck = prepare(scene, run_dir, plugin_path, positions_d, write=rank == 0, min_window_samples=min_window_samples)
         check_parallel(deck, nranks)  # before LAMMPS runs anything
     except DeckError as exc:
         raise DeckError(f"{exc}. ({plugin_note})") from None

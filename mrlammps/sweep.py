@@ -23,6 +23,7 @@ written atomically, so ``kill -9`` loses at most the runs in flight.
 
 from __future__ import annotations
 
+import contextlib
 import fcntl
 import hashlib
 import importlib.metadata
@@ -30,9 +31,11 @@ import itertools
 import json
 import os
 import shutil
+import signal
+import sys
 import time
 import tomllib
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -49,6 +52,10 @@ LOCK = ".lock"
 
 class MatrixError(ValueError):
     pass
+
+
+class SweepInterrupted(RuntimeError):
+    """Ctrl-C: the runs in flight were stopped and marked "interrupted", the table written."""
 
 
 @dataclass
@@ -173,12 +180,28 @@ def _atomic_write(path: Path, text: str) -> None:
     os.replace(tmp, path)
 
 
+def read_summary(run_dir: Path) -> dict[str, Any] | None:
+    """A run's summary.json, or None if absent or unreadable (a truncated file after a crash
+    or a full disk: a warning, and the run counts as pending, so a sweep redoes it)."""
+    path = Path(run_dir) / "summary.json"
+    try:
+        data = json.loads(path.read_text())
+    except FileNotFoundError:
+        return None
+    except (ValueError, UnicodeDecodeError, OSError) as exc:
+        print(f"warning: {path} cannot be read ({exc}); the run counts as pending and a sweep reruns it",
+              file=sys.stderr)
+        return None
+    if not isinstance(data, dict):
+        print(f"warning: {path} is not a run summary; the run counts as pending", file=sys.stderr)
+        return None
+    return data
+
+
 def run_status(run_dir: Path) -> str | None:
     """Status of a finished run ("completed"/"failed"), or None if absent or unfinished."""
-    summary = run_dir / "summary.json"
-    if not summary.exists():
-        return None
-    status = json.loads(summary.read_text()).get("status")
+    summary = read_summary(run_dir)
+    status = summary.get("status") if summary else None
     return status if status in ("completed", "failed") else None
 
 
@@ -189,6 +212,8 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
     from mrlammps.simulation import run_scene  # noqa: PLC0415
 
     _die_with_parent()
+    if _WORKER_INTERRUPTED:  # Ctrl-C reached this worker: start nothing new
+        return {"status": "interrupted", "reused": False, "started": False}
     run_dir_p = Path(run_dir)
     run_dir_p.mkdir(parents=True, exist_ok=True)
     with open(run_dir_p / LOCK, "w") as lock:
@@ -204,13 +229,31 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
             scene = scene_from_dict(scene_data)
             if ranks > 1:
                 return _run_under_mpirun(scene, run_dir_p, ranks)
+            if _WORKER_INTERRUPTED:
+                return {"status": "interrupted", "reused": False, "started": False}
             result = run_scene(scene, run_dir_p, progress=False)
+            if result.status == "interrupted":
+                _mark_worker_interrupted()
             return {"status": result.status, "reused": False, "error": result.summary.get("error")}
         except Exception as exc:  # a run that cannot even start is a failed run, not a dead sweep
             summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "provenance": {"wall_s": time.perf_counter() - started}}
             _atomic_write(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
             return {"status": "failed", "reused": False, "error": summary["error"]}
+
+
+_WORKER_INTERRUPTED = False
+
+
+def _mark_worker_interrupted(*_args) -> None:
+    global _WORKER_INTERRUPTED
+    _WORKER_INTERRUPTED = True
+
+
+def _worker_init() -> None:
+    """Worker process: Ctrl-C between runs only marks the worker, which then starts no further
+    run (during a run, run_scene stops the engine after its chunk)."""
+    signal.signal(signal.SIGINT, _mark_worker_interrupted)
 
 
 def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
@@ -222,17 +265,18 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     mpirun = Path(sys.executable).parent / "mpirun"
     if not mpirun.exists():
         mpirun = Path(shutil.which("mpirun") or "mpirun")
-    scene_file = run_dir / "scene.input.toml"
+    scene_file = run_dir.parent / f".{run_dir.name}.input.toml"  # beside, not in: a run never writes over its input
     scene_file.write_text(dumps_toml(scene.resolved()))
     cmd = [str(mpirun), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run", str(scene_file),
            "-o", str(run_dir), "--quiet", "--overwrite"]
     proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    scene_file.unlink(missing_ok=True)
     status = run_status(run_dir)
     if status is None:  # died before writing its summary
         error = f"mpirun exited {proc.returncode}: {proc.stderr.strip()[-2000:]}"
         _atomic_write(run_dir / "summary.json", json.dumps({"status": "failed", "error": error}) + "\n")
         return {"status": "failed", "reused": False, "error": error}
-    return {"status": status, "reused": False, "error": json.loads((run_dir / "summary.json").read_text()).get("error")}
+    return {"status": status, "reused": False, "error": (read_summary(run_dir) or {}).get("error")}
 
 
 def _die_with_parent() -> None:
@@ -246,13 +290,55 @@ def _die_with_parent() -> None:
         pass
 
 
-def write_manifest(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec]) -> None:
-    manifest = {
-        "name": matrix.name,
-        "axes": matrix.axis_fields,
-        "runs": [{"key": s.key, "values": s.values, "dir": f"{RUNS}/{s.key}"} for s in specs],
-    }
-    _atomic_write(sweep_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n")
+def matrix_definition(matrix: Matrix) -> dict[str, Any]:
+    """The matrix as plain data (kept in the manifest: is a new matrix the same one?)."""
+    return json.loads(json.dumps(asdict(matrix), sort_keys=True, default=str))
+
+
+def write_manifest(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec], merge: bool = False) -> None:
+    """Write sweep.json for ``matrix``. A sweep directory holds one matrix: another one is
+    refused (MatrixError) unless ``merge``, which keeps the earlier runs and adds the new."""
+    path = sweep_dir / MANIFEST
+    runs = [{"key": s.key, "values": s.values, "dir": f"{RUNS}/{s.key}"} for s in specs]
+    manifest = {"name": matrix.name, "axes": matrix.axis_fields, "definitions": [matrix_definition(matrix)],
+                "runs": runs}
+    if path.exists():
+        old = json.loads(path.read_text())
+        same = (matrix_definition(matrix) in old.get("definitions", [])
+                if "definitions" in old else {r["key"] for r in old["runs"]} == {r["key"] for r in runs})
+        if same and not merge:
+            manifest = {**old, "runs": _union(old["runs"], runs) if len(old.get("definitions", [])) > 1 else runs}
+        elif not merge:
+            raise MatrixError(
+                f"{sweep_dir} holds the sweep {old.get('name')!r} of another matrix ({len(old['runs'])} runs); "
+                f"use another -o, or add these runs to it with --merge (merge=True)"
+            )
+        else:
+            definitions = old.get("definitions", [])
+            if matrix_definition(matrix) not in definitions:
+                definitions = definitions + [matrix_definition(matrix)]
+            axes = list(dict.fromkeys(old.get("axes", []) + matrix.axis_fields))
+            names = old.get("name") if old.get("name") == matrix.name else f"{old.get('name')}+{matrix.name}"
+            manifest = {"name": names, "axes": axes, "definitions": definitions, "runs": _union(old["runs"], runs)}
+    _atomic_write(path, json.dumps(manifest, indent=2, default=str) + "\n")
+
+
+def _union(old: list[dict], new: list[dict]) -> list[dict]:
+    keys = {r["key"] for r in old}
+    return old + [r for r in new if r["key"] not in keys]
+
+
+def _keep_matrix_file(sweep_dir: Path, matrix_path: Path) -> None:
+    """matrix.toml is the first matrix; a merged one is kept as matrix-2.toml, matrix-3.toml..."""
+    text = matrix_path.read_text()
+    kept = [sweep_dir / "matrix.toml", *sorted(sweep_dir.glob("matrix-*.toml"))]
+    if any(p.exists() and p.read_text() == text for p in kept):
+        return
+    target = sweep_dir / "matrix.toml"
+    k = 2
+    while target.exists():
+        target, k = sweep_dir / f"matrix-{k}.toml", k + 1
+    shutil.copyfile(matrix_path, target)
 
 
 def collect(sweep_dir: str | Path) -> pd.DataFrame:
@@ -263,9 +349,8 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
     for run in manifest["runs"]:
         row: dict[str, Any] = dict(run["values"])
         row["key"] = run["key"]
-        summary_path = sweep_dir / run["dir"] / "summary.json"
-        if summary_path.exists():
-            s = json.loads(summary_path.read_text())
+        s = read_summary(sweep_dir / run["dir"])
+        if s is not None:
             row["status"] = s.get("status")
             row["error"] = s.get("error")
             prov = s.get("provenance", {})
@@ -304,7 +389,8 @@ class _LocalExecutor:
         from concurrent.futures import ProcessPoolExecutor  # noqa: PLC0415
 
         # spawn: each worker starts a clean interpreter (one LAMMPS/MPI per process).
-        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"))
+        self.pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("spawn"),
+                                        initializer=_worker_init)
 
     def submit(self, fn, *args):
         return self.pool.submit(fn, *args)
@@ -316,6 +402,19 @@ class _LocalExecutor:
 
     def close(self):
         self.pool.shutdown(wait=False, cancel_futures=True)
+
+    def interrupt(self, futures, timeout_s: float = 60.0) -> None:
+        """Ctrl-C: cancel what has not started, pass the SIGINT on to the workers (a terminal
+        sends it to them too; `kill -INT` of this process alone does not) and wait for the
+        runs in flight to stop after their current chunk and write their summaries."""
+        from concurrent.futures import wait  # noqa: PLC0415
+
+        for fut in futures:
+            fut.cancel()
+        for proc in list(getattr(self.pool, "_processes", {}).values()):
+            with contextlib.suppress(OSError, ValueError):
+                os.kill(proc.pid, signal.SIGINT)
+        wait([f for f in futures if not f.cancelled()], timeout=timeout_s)
 
 
 class _DaskExecutor:
@@ -337,6 +436,9 @@ class _DaskExecutor:
     def close(self):
         self.client.close()
 
+    def interrupt(self, futures, timeout_s: float = 60.0) -> None:
+        self.client.cancel(list(futures))
+
 
 def run_sweep(
     matrix_path: str | Path | Matrix,
@@ -349,22 +451,33 @@ def run_sweep(
     dry_run: bool = False,
     progress: bool = True,
     on_event: Callable[[str, RunSpec, dict], None] | None = None,
+    merge: bool = False,
 ) -> pd.DataFrame:
-    """Run (or resume) a matrix (a file or a Matrix) into sweep_dir; return the results table."""
+    """Run (or resume) a matrix (a file or a Matrix) into sweep_dir; return the results table.
+    A directory holding another matrix's sweep is refused (MatrixError) unless ``merge``.
+    Ctrl-C stops the runs in flight after their current chunk, marks them "interrupted",
+    writes the table and raises SweepInterrupted; a resumed sweep redoes them."""
     matrix = matrix_path if isinstance(matrix_path, Matrix) else load_matrix(matrix_path)
     specs = expand(matrix)
     sweep_dir = Path(sweep_dir)
     (sweep_dir / RUNS).mkdir(parents=True, exist_ok=True)
-    if not isinstance(matrix_path, Matrix) and not (sweep_dir / "matrix.toml").exists():
-        shutil.copyfile(matrix_path, sweep_dir / "matrix.toml")
-    write_manifest(sweep_dir, matrix, specs)
+    write_manifest(sweep_dir, matrix, specs, merge=merge)
+    if not isinstance(matrix_path, Matrix):
+        _keep_matrix_file(sweep_dir, Path(matrix_path))
+    if MU_AXIS not in json.loads((sweep_dir / MANIFEST).read_text())["axes"]:
+        (sweep_dir / "optima.csv").unlink(missing_ok=True)  # never an earlier matrix's optima
     if dry_run:
-        from mrlammps.simulation import prepare, resolve_plugin  # noqa: PLC0415
+        from mrlammps.simulation import estimated_wall_s, prepare, resolve_plugin  # noqa: PLC0415
 
         plugin_path, _ = resolve_plugin()
+        cost = {}
         for spec in specs:
-            prepare(scene_from_dict(spec.scene_data), sweep_dir / RUNS / spec.key / "deck", plugin_path)
-        return collect(sweep_dir)
+            deck = prepare(scene_from_dict(spec.scene_data), sweep_dir / RUNS / spec.key / "deck", plugin_path)
+            cost[spec.key] = (deck.total_steps, estimated_wall_s(deck))
+        table = collect(sweep_dir)
+        table["steps"] = [cost.get(k, (None, None))[0] for k in table["key"]]
+        table["estimated_wall_s"] = [cost.get(k, (None, None))[1] for k in table["key"]]
+        return table
 
     todo = []
     for spec in specs:
@@ -383,6 +496,8 @@ def run_sweep(
     default_jobs = max(1, (os.cpu_count() or 1) // ranks)
     executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs or default_jobs)
     bar = _SweepProgress(len(specs), done_before, progress)
+    futures: dict = {}
+    interrupted = False
     try:
         futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed, ranks): s
                    for s in todo}
@@ -404,13 +519,54 @@ def run_sweep(
                 write_optima(sweep_dir, table)
             if on_event:
                 on_event(outcome["status"], spec, outcome)
+    except KeyboardInterrupt:
+        interrupted = True
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # finish the bookkeeping first
+        try:
+            executor.interrupt([f for f in futures if not f.done()])
+        finally:
+            signal.signal(signal.SIGINT, previous)
     finally:
         bar.close()
         executor.close()
+    if interrupted:
+        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+        try:
+            stopped = _mark_interrupted(sweep_dir, list(futures.values()))
+            table = write_results(sweep_dir)
+        finally:
+            signal.signal(signal.SIGINT, previous)
+        counts = table["status"].value_counts().to_dict()
+        raise SweepInterrupted(
+            f"{stopped} run(s) in flight stopped and marked interrupted; table written to "
+            f"{sweep_dir / (RESULTS + '.csv')} ({', '.join(f'{v} {k}' for k, v in counts.items())}); "
+            "rerun the same command to resume"
+        )
     table = write_results(sweep_dir)
     if MU_AXIS in matrix.axis_fields:
         write_optima(sweep_dir, table)
     return table
+
+
+def _started_unfinished(sweep_dir: Path, spec: RunSpec) -> bool:
+    """The run's directory exists (it started) but holds no finished summary."""
+    run_dir = sweep_dir / RUNS / spec.key
+    return run_dir.is_dir() and run_status(run_dir) is None
+
+
+def _mark_interrupted(sweep_dir: Path, specs: list[RunSpec]) -> int:
+    """Every run of ``specs`` that started and did not finish gets status "interrupted" (one
+    that stopped itself already wrote its summary); runs that never started stay pending."""
+    count = 0
+    for spec in specs:
+        run_dir = sweep_dir / RUNS / spec.key
+        if not _started_unfinished(sweep_dir, spec):
+            continue
+        summary = read_summary(run_dir)
+        if summary is None or summary.get("status") != "interrupted":
+            _atomic_write(run_dir / "summary.json", json.dumps({"status": "interrupted", "error": "Ctrl-C"}) + "\n")
+        count += 1
+    return count
 
 
 MU_AXIS = "friction.mu"
@@ -462,12 +618,14 @@ def write_optima(sweep_dir: Path, table: pd.DataFrame) -> None:
 
 
 class _SweepProgress:
+    """A tqdm bar on a terminal; one plain line per finished run in a log (not a terminal)."""
+
     def __init__(self, total: int, done: int, enabled: bool):
         self.failed = 0
         self.bar = None
-        if enabled:
-            import sys  # noqa: PLC0415
-
+        self.plain = enabled and not (sys.stderr.isatty() and sys.stdout.isatty())
+        self.total, self.done = total, done
+        if enabled and not self.plain:
             from tqdm import tqdm  # noqa: PLC0415
 
             self.bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True)
@@ -480,6 +638,10 @@ class _SweepProgress:
     def finished(self, status: str, running: dict[str, RunSpec]) -> None:
         if status == "failed":
             self.failed += 1
+        self.done += 1
+        if self.plain:
+            print(f"sweep: {self.done}/{self.total} runs done ({status}), {len(running)} in flight, "
+                  f"{self.failed} failed", file=sys.stderr, flush=True)
         if self.bar is not None:
             self.bar.update(1)
         self.update(running)

@@ -379,7 +379,8 @@ def test_static_tilted_chain_stress(make_scene, tmp_path, plugin_path):
         assert np.min(np.abs(dist - edge)) > 1e-3, f"a pair distance is within 1e-3 d of the cut-off {edge}"
     assert np.sum((dist > 1.5) & (dist < 1.99)) > 0, "the test should include inter-chain dipole pairs"
 
-    result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path, positions_d=pos)
+    result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path, positions_d=pos,
+                       min_window_samples=0)  # one step: a static stress, no error bar wanted
     assert result.ok, result.summary["error"]
     row = result.timeseries.iloc[0]
     assert row["step"] == 0
@@ -434,7 +435,8 @@ def test_infinite_head_to_tail_chain_energy(make_scene, tmp_path, plugin_path):
     dv = derive(scene)
     assert dv.box_edge_red == pytest.approx(n, rel=1e-12)
     pos = np.column_stack([np.full(n, n / 2), np.full(n, n / 2), 0.5 + np.arange(n)])
-    result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path, positions_d=pos)
+    result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path, positions_d=pos,
+                       min_window_samples=0)  # one step: a static stress, no error bar wanted
     assert result.ok, result.summary["error"]
     row = result.timeseries.iloc[0]
     m, d = moment_SI(scene), scene.material.diameter_m

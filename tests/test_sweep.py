@@ -64,7 +64,7 @@ def test_sweep_table_optima_plot_and_reuse(tmp_path):
     before = summary_mtimes(out)
     matrix2 = write_matrix(tmp_path / "m2.toml", mus="[0.2, 1.0, 2.0]",
                            extra='[[zip]]\n"field.H_kA_per_m" = [34, 171]\n"system.seed" = [1, 2]')
-    table2 = run_sweep(matrix2, out, jobs=2, progress=False)
+    table2 = run_sweep(matrix2, out, jobs=2, progress=False, merge=True)  # another matrix: merged explicitly
     after = summary_mtimes(out)
     assert len(table2) == 6 and set(table2["status"]) == {"completed"}
     assert {k: after[k] for k in before} == before
@@ -74,7 +74,7 @@ def test_sweep_table_optima_plot_and_reuse(tmp_path):
 def test_a_changed_input_is_never_reused(tmp_path):
     out = tmp_path / "sweep"
     run_sweep(write_matrix(tmp_path / "a.toml", mus="[0.5]"), out, jobs=1, progress=False)
-    run_sweep(write_matrix(tmp_path / "b.toml", mus="[0.5]", time_s=0.0006), out, jobs=1, progress=False)
+    run_sweep(write_matrix(tmp_path / "b.toml", mus="[0.5]", time_s=0.0006), out, jobs=1, progress=False, merge=True)
     assert len(summary_mtimes(out)) == 2  # a new key for the changed scene
 
 
