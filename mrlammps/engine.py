@@ -473,7 +473,9 @@ class _StopRequest:
 
     def restore(self) -> None:
         if self._previous is not None:
-            signal.signal(signal.SIGINT, self._previous)
+            # After an interrupted run, further Ctrl-Cs are ignored until the caller (run_scene)
+            # has written the summary and put its own handler back.
+            signal.signal(signal.SIGINT, signal.SIG_IGN if self.requested else self._previous)
             self._previous = None
 
 

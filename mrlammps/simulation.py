@@ -150,7 +150,13 @@ def estimated_wall_s(deck: Deck) -> float:
     """Rough wall time of ``deck`` on one core, s (measured cost per particle-step at the base
     condition; scales with the neighbour count, so denser or longer-ranged scenes take longer)."""
     per = SECONDS_PER_PARTICLE_STEP.get(deck.integrator, SECONDS_PER_PARTICLE_STEP["fix-move"])
+    # The dipole pair is ~80 % of a step at the base condition (bench/README.md: K = 8 ran 3.3x
+    # faster), and the adaptive step's count is at most the a-priori one: an upper estimate.
+    per *= DIPOLE_COST_SHARE / deck.every_steps + (1 - DIPOLE_COST_SHARE)
     return deck.total_steps * deck.scene.system.n_particles * per
+
+
+DIPOLE_COST_SHARE = 0.8
 
 
 def format_duration(seconds: float) -> str:
@@ -164,7 +170,9 @@ def format_duration(seconds: float) -> str:
 
 def cost_line(deck: Deck) -> str:
     """'N steps (dt = ...), estimated wall time ~T on one core' for render and --dry-run."""
-    return (f"{deck.total_steps} steps (dt = {deck.timestep.dt_s:.3g} s, {deck.scene.system.n_particles} spheres), "
+    steps = (f"at most {deck.total_steps} steps (dt from {deck.timestep.dt_s:.3g} s, adapted to the contacts)"
+             if deck.adaptive_timestep else f"{deck.total_steps} steps (dt = {deck.timestep.dt_s:.3g} s")
+    return (f"{steps}, {deck.scene.system.n_particles} spheres), "
             f"estimated wall time ~{format_duration(estimated_wall_s(deck))} on one core")
 
 
@@ -226,16 +234,17 @@ class _Progress:
         )
 
     def _line(self, row: dict[str, float], steps: int) -> None:
-        total = self.deck.total_steps
-        if steps * PLAIN_PROGRESS_LINES < self.next_line * total:
+        # In simulated time: the adaptive step does not know its number of steps ahead.
+        total, now = self.deck.scene.run.time_s, row["time_s"]
+        if now * PLAIN_PROGRESS_LINES < self.next_line * total * (1 - 1e-9):
             return
-        self.next_line = steps * PLAIN_PROGRESS_LINES // total + 1
+        self.next_line = int(now * PLAIN_PROGRESS_LINES / total * (1 + 1e-9)) + 1
         wall = time.perf_counter() - self.started
         rate = steps / wall if wall > 0 else float("nan")
-        eta = (total - steps) / rate if rate > 0 else float("nan")
-        print(f"{self.deck.scene.name}: {100 * steps // total:3d}% {steps}/{total} steps, t = "
-              f"{row['time_s'] * 1e3:.3g} ms, tau = {row['tau_plate_total_Pa']:.3g} Pa, {rate:.0f} steps/s, "
-              f"ETA {format_duration(eta)}", file=sys.stderr, flush=True)
+        eta = wall * (total - now) / now if now > 0 else float("nan")
+        print(f"{self.deck.scene.name}: {min(100, int(100 * now / total + 1e-9)):3d}% t = {now * 1e3:.4g} of "
+              f"{total * 1e3:.4g} ms, step {steps}, tau_plate = {row['tau_plate_total_Pa']:.3g} Pa, "
+              f"{rate:.0f} steps/s, ETA {format_duration(max(0.0, eta))}", file=sys.stderr, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
