@@ -1,0 +1,250 @@
+"""The paper's qualitative claims against the campaign's tables (issue 10): claims.csv.
+
+    python examples/paper/claims.py --large SWEEP [--medium SWEEP] [--fe3o4 SWEEP]
+        [--rate SWEEP] [--phi SWEEP] -o examples/paper/results/
+
+Each SWEEP is a sweep directory (results.csv, with structure_* columns after
+`mrlammps analyze SWEEP`). Every verdict rests on the runs' seeds as replicates: per
+condition the mean over seeds and its between-seed standard error; a claim of "no effect"
+or of a trend is decided by a test on the seeds' values (one-way ANOVA, Welch t), at the
+5 % level. A claim whose runs are missing is `inconclusive` with the reason. The columns:
+claim, verdict (reproduced / refuted / inconclusive), n_particles, seeds, evidence.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from scipy import stats
+
+Y = "tau_plate_total_Pa"
+MU, H, SEED = "friction.mu", "field.H_kA_per_m", "system.seed"
+ALPHA = 0.05
+
+CLAIMS = [
+    "1. the stress does not depend on mu for 0.2 <= mu <= 1.5",
+    "2. above mu ~ 1.5 the stress rises to an optimum in 2 <= mu <= 2.75 and falls beyond",
+    "3. friction's direct share of the stress is small; magnetic forces dominate",
+    "4. plates at mu ~ 0.2-0.5",
+    "5. thicker, more inclined chains (larger mean dip angle) at mu > 1.5",
+    "6. the Fe3O4@SiO2 stress is linear in H",
+    "7. the optimal mu does not change with the shear rate (60 vs 100 1/s)",
+    "8. the optimal mu is lower at 20 % than at 10 % volume fraction",
+]
+
+
+def load(sweep: str | None) -> pd.DataFrame | None:
+    if not sweep:
+        return None
+    path = Path(sweep) / "results.csv"
+    if not path.exists():
+        return None
+    table = pd.read_csv(path)
+    return table[table["status"] == "completed"].copy()
+
+
+def seed_means(table: pd.DataFrame, by: list[str], y: str = Y) -> pd.DataFrame:
+    """Per condition: mean over seeds, between-seed standard error, seeds, and the values."""
+    rows = []
+    for key, g in table.groupby(by, sort=True):
+        key = key if isinstance(key, tuple) else (key,)
+        v = g[y].to_numpy(dtype=float)
+        v = v[np.isfinite(v)]
+        rows.append({**dict(zip(by, key)), "mean": v.mean() if len(v) else math.nan,
+                     "sem": v.std(ddof=1) / math.sqrt(len(v)) if len(v) > 1 else math.nan,
+                     "n": len(v), "values": v})
+    return pd.DataFrame(rows)
+
+
+def fmt(m: float, s: float, unit: str = "Pa") -> str:
+    return f"{m:.4g} ± {s:.2g} {unit}" if math.isfinite(s) else f"{m:.4g} {unit}"
+
+
+def welch(a: np.ndarray, b: np.ndarray) -> float:
+    """Two-sided p of Welch's t on two sets of seed values (nan with fewer than 2 each)."""
+    if len(a) < 2 or len(b) < 2:
+        return math.nan
+    return float(stats.ttest_ind(a, b, equal_var=False).pvalue)
+
+
+def sizes(table: pd.DataFrame) -> tuple[str, str]:
+    n = sorted(set(table.get("system.n_particles", pd.Series(["?"])).astype(str)))
+    seeds = table.groupby([c for c in (MU, H) if c in table.columns]).size() if SEED in table.columns else None
+    return "/".join(n), (f"{int(seeds.min())}" if seeds is not None and len(seeds) else "1")
+
+
+def claim_flat(large: pd.DataFrame) -> tuple[str, str]:
+    parts, verdicts = [], []
+    for h, g in large.groupby(H):
+        g = g[(g[MU] >= 0.2) & (g[MU] <= 1.5)]
+        means = seed_means(g, [MU])
+        if len(means) < 3 or (means["n"] < 2).any():
+            parts.append(f"H = {h:g} kA/m: fewer than 3 mu values with 2+ seeds")
+            verdicts.append("inconclusive")
+            continue
+        p = float(stats.f_oneway(*means["values"]).pvalue)
+        spread = (means["mean"].max() - means["mean"].min()) / means["mean"].mean()
+        parts.append(f"H = {h:g} kA/m: " + ", ".join(f"mu {r[MU]:g}: {fmt(r['mean'], r['sem'])}"
+                                                     for _, r in means.iterrows())
+                     + f"; ANOVA over mu p = {p:.2g}, range {100 * spread:.1f} % of the mean")
+        verdicts.append("reproduced" if p > ALPHA else "refuted")
+    return _combine(verdicts), "; ".join(parts)
+
+
+def claim_optimum(large: pd.DataFrame) -> tuple[str, str]:
+    parts, verdicts = [], []
+    for h, g in large.groupby(H):
+        means = seed_means(g, [MU]).sort_values(MU)
+        if (means[MU] > 1.5).sum() < 2 or not (means[MU] == 1.5).any():
+            parts.append(f"H = {h:g} kA/m: needs mu = 1.5 and 2+ values above")
+            verdicts.append("inconclusive")
+            continue
+        above = means[means[MU] > 1.5]
+        best = above.loc[above["mean"].idxmax()]
+        ref = means[means[MU] == 1.5].iloc[0]
+        last = means.iloc[-1]
+        p_rise = welch(best["values"], ref["values"])
+        p_fall = welch(best["values"], last["values"]) if last[MU] != best[MU] else math.nan
+        rises = best["mean"] > ref["mean"] and p_rise < ALPHA
+        falls = last[MU] != best[MU] and best["mean"] > last["mean"] and p_fall < ALPHA
+        where = 2.0 <= best[MU] <= 2.75
+        parts.append(f"H = {h:g} kA/m: largest above 1.5 at mu {best[MU]:g} ({fmt(best['mean'], best['sem'])}) vs "
+                     f"mu 1.5 {fmt(ref['mean'], ref['sem'])} (Welch p = {p_rise:.2g}) and mu {last[MU]:g} "
+                     f"{fmt(last['mean'], last['sem'])} (p = {p_fall:.2g})")
+        if rises and falls and where:
+            verdicts.append("reproduced")
+        elif not rises and not (np.isfinite(p_rise) and p_rise < ALPHA):
+            verdicts.append("refuted")  # no significant rise above mu = 1.5
+        else:
+            verdicts.append("inconclusive")
+    return _combine(verdicts), "; ".join(parts)
+
+
+def claim_share(large: pd.DataFrame) -> tuple[str, str]:
+    cols = [c for c in ("magnetic", "vdw", "normal", "tangential") if f"tau_plate_{c}_Pa" in large.columns]
+    share = large[f"tau_plate_tangential_Pa"] / large[Y]
+    mag = large["tau_plate_magnetic_Pa"] / large[Y]
+    by_mu = large.assign(share=share).groupby(MU)["share"].agg(["mean", "max"])
+    small = bool((share.abs() < 0.1).all())
+    dominant = bool((large["tau_plate_magnetic_Pa"] >= large[[f"tau_plate_{c}_Pa" for c in cols]].max(axis=1)).all())
+    ev = (f"tangential share of tau_plate over {len(large)} runs: mean {share.mean():.3f}, largest "
+          f"{share.abs().max():.3f} (per mu: " + ", ".join(f"{m:g}: {r['mean']:.3f}" for m, r in by_mu.iterrows())
+          + f"); magnetic part / total: {mag.mean():.2f} (min {mag.min():.2f}); magnetic the largest contribution "
+          f"in {'every' if dominant else 'not every'} run")
+    return ("reproduced" if small and dominant else "refuted"), ev
+
+
+def claim_plates(large: pd.DataFrame, medium: pd.DataFrame | None) -> tuple[str, str]:
+    table = pd.concat([t for t in (large, medium) if t is not None])
+    col = "structure_frac_plate"
+    if col not in table.columns:
+        return "inconclusive", "no structure columns (run `mrlammps analyze` on the sweeps)"
+    low = table[(table[MU] >= 0.2) & (table[MU] <= 0.5)]
+    classes = [c for c in table.columns if c.startswith("structure_frac_") and c not in
+               ("structure_frac_percolating",)]
+    fr = low[classes].mean()
+    top = fr.idxmax().removeprefix("structure_frac_")
+    ev = (f"mu 0.2-0.5 ({len(low)} runs): particle fraction by class " +
+          ", ".join(f"{c.removeprefix('structure_frac_')} {v:.2f}" for c, v in fr.sort_values(ascending=False).items())
+          + f"; plates (by cross-section and periodicity, analysis.py) {fmt(low[col].mean(), low[col].std(ddof=1) / math.sqrt(len(low)), '')}")
+    return ("reproduced" if top == "plate" else "refuted"), ev
+
+
+def claim_thicker(large: pd.DataFrame) -> tuple[str, str]:
+    need = ("structure_thickness_d", "structure_mean_abs_dip_deg")
+    if not all(c in large.columns for c in need):
+        return "inconclusive", "no structure columns (run `mrlammps analyze` on the sweeps)"
+    lo, hi = large[large[MU] <= 0.5], large[large[MU] > 1.5]
+    out, signs = [], []
+    for c in need:
+        a, b = lo[c].dropna().to_numpy(), hi[c].dropna().to_numpy()
+        p = welch(b, a)
+        signs.append((b.mean() > a.mean(), p < ALPHA))
+        out.append(f"{c.removeprefix('structure_')}: mu <= 0.5 {fmt(a.mean(), a.std(ddof=1) / math.sqrt(len(a)), '')} "
+                   f"vs mu > 1.5 {fmt(b.mean(), b.std(ddof=1) / math.sqrt(len(b)), '')} (Welch p = {p:.2g})")
+    if all(up and sig for up, sig in signs):
+        verdict = "reproduced"
+    elif any(sig and not up for up, sig in signs) or all(not sig for _, sig in signs):
+        verdict = "refuted"
+    else:
+        verdict = "inconclusive"
+    return verdict, "; ".join(out)
+
+
+def claim_linear(fe: pd.DataFrame | None) -> tuple[str, str]:
+    if fe is None or fe[H].nunique() < 3:
+        return "inconclusive", "the Fe3O4@SiO2 field sweep has not been run at this size yet"
+    means = seed_means(fe, [H]).sort_values(H)
+    x, y = means[H].to_numpy(float), means["mean"].to_numpy(float)
+    w = 1 / np.maximum(means["sem"].fillna(means["sem"].max()).to_numpy(float), 1e-12) ** 2
+    lin = np.polyfit(x, y, 1, w=np.sqrt(w))
+    quad, cov = np.polyfit(x, y, 2, w=np.sqrt(w), cov="unscaled")
+    curv, curv_err = quad[0], math.sqrt(cov[0, 0])
+    ev = (", ".join(f"H {r[H]:g}: {fmt(r['mean'], r['sem'])}" for _, r in means.iterrows())
+          + f"; linear fit slope {lin[0]:.3g} Pa per kA/m; quadratic term {curv:.3g} ± {curv_err:.2g}")
+    return ("reproduced" if abs(curv) < 2 * curv_err else "refuted"), ev
+
+
+def optimum_mu(table: pd.DataFrame, by: str) -> dict:
+    out = {}
+    for v, g in table.groupby(by):
+        means = seed_means(g, [MU])
+        best = means.loc[means["mean"].idxmax()]
+        out[v] = (best[MU], best["mean"], best["sem"], int(best["n"]))
+    return out
+
+
+def claim_optimum_shift(table: pd.DataFrame | None, by: str, same: bool) -> tuple[str, str]:
+    if table is None or table[by].nunique() < 2:
+        return "inconclusive", f"the {by} study has not been run at this size yet"
+    opt = optimum_mu(table, by)
+    ev = "; ".join(f"{by} {k:g}: optimum mu {m:g} ({fmt(t, s)}, {n} seeds)" for k, (m, t, s, n) in opt.items())
+    mus = [m for m, *_ in opt.values()]
+    if same:
+        return ("reproduced" if len(set(mus)) == 1 else "inconclusive"), ev + " (the mu grid sets the resolution)"
+    lo, hi = sorted(opt)[0], sorted(opt)[-1]
+    return ("reproduced" if opt[hi][0] < opt[lo][0] else "refuted"), ev
+
+
+def _combine(verdicts: list[str]) -> str:
+    if verdicts and all(v == "reproduced" for v in verdicts):
+        return "reproduced"
+    if "refuted" in verdicts:
+        return "refuted"
+    return "inconclusive"
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    for name in ("large", "medium", "fe3o4", "rate", "phi"):
+        ap.add_argument(f"--{name}")
+    ap.add_argument("-o", "--output", default="examples/paper/results")
+    args = ap.parse_args()
+    large, medium = load(args.large), load(args.medium)
+    if large is None:
+        raise SystemExit("error: --large SWEEP (with results.csv) is required")
+    n, seeds = sizes(large)
+    rows = []
+    results = [claim_flat(large), claim_optimum(large), claim_share(large), claim_plates(large, medium),
+               claim_thicker(large), claim_linear(load(args.fe3o4)),
+               claim_optimum_shift(load(args.rate), "shear.rate_per_s", same=True),
+               claim_optimum_shift(load(args.phi), "system.volume_fraction", same=False)]
+    for claim, (verdict, evidence) in zip(CLAIMS, results):
+        rows.append({"claim": claim, "verdict": verdict, "n_particles": n, "seeds": seeds, "evidence": evidence})
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    with open(out / "claims.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        writer.writeheader()
+        writer.writerows(rows)
+    for r in rows:
+        print(f"{r['verdict']:>12}  {r['claim']}\n              {r['evidence']}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,60 @@
+"""examples/paper/claims.py on constructed tables: each verdict against data built to
+satisfy or violate its claim (seeds as replicates)."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+spec = importlib.util.spec_from_file_location("claims", Path(__file__).parent.parent / "examples/paper/claims.py")
+claims = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(claims)
+
+MUS = [0.27, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 3.75]
+
+
+def table(curve, noise=3.0, seeds=3, fields=(34.0,), rng=np.random.default_rng(1), tangential=0.02):
+    rows = []
+    for h in fields:
+        for mu in MUS:
+            for s in range(1, seeds + 1):
+                tau = curve(mu) + rng.normal(0, noise)
+                rows.append({"friction.mu": mu, "field.H_kA_per_m": h, "system.seed": s, "status": "completed",
+                             "system.n_particles": 2000, "tau_plate_total_Pa": tau,
+                             "tau_plate_magnetic_Pa": 1.3 * tau, "tau_plate_normal_Pa": -0.33 * tau,
+                             "tau_plate_tangential_Pa": tangential * tau, "tau_plate_vdw_Pa": 0.01 * tau})
+    return pd.DataFrame(rows)
+
+
+def paper_curve(mu):  # flat to 1.5, optimum at 2.5, falls beyond
+    return 300.0 + (0 if mu <= 1.5 else 200 * np.exp(-((mu - 2.5) / 0.6) ** 2))
+
+
+def test_the_papers_curve_reproduces_claims_1_to_3():
+    t = table(paper_curve)
+    assert claims.claim_flat(t)[0] == "reproduced"
+    verdict, evidence = claims.claim_optimum(t)
+    assert verdict == "reproduced" and "mu 2.5" in evidence
+    assert claims.claim_share(t)[0] == "reproduced"
+
+
+def test_a_rising_low_friction_stress_refutes_claim_1_and_a_flat_one_refutes_claim_2():
+    rising = table(lambda mu: 300 + 40 * mu)
+    assert claims.claim_flat(rising)[0] == "refuted"
+    flat = table(lambda mu: 300.0)
+    assert claims.claim_optimum(flat)[0] == "refuted"  # no rise above mu = 1.5
+    assert claims.claim_share(table(paper_curve, tangential=0.3))[0] == "refuted"
+
+
+def test_an_optimum_outside_the_papers_range_is_not_reproduced():
+    late = table(lambda mu: 300.0 + (0 if mu <= 1.5 else 150 * (mu - 1.5)))  # still rising at 3.75
+    assert claims.claim_optimum(late)[0] != "reproduced"
+
+
+def test_missing_studies_are_inconclusive_with_a_reason():
+    verdict, evidence = claims.claim_linear(None)
+    assert verdict == "inconclusive" and "not been run" in evidence
+    assert claims.claim_plates(table(paper_curve), None)[0] == "inconclusive"
