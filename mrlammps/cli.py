@@ -256,13 +256,12 @@ def cmd_snapshot(args) -> int:
     if problem:
         print(f"error: {problem}", file=sys.stderr)
         return 2
+    time_s = _parse_time_s(args.time) if args.time is not None else None  # UsageError: rc 2
     try:
-        time_s = _parse_time_s(args.time) if args.time is not None else None
         path = snapshot(run_dir, frame=args.frame, out_png=args.output, time_s=time_s, renderer=args.renderer,
                         size=args.size)
-    except ValueError as exc:  # SnapshotError, or a --time that is not a number
-        print(f"error: {exc}" if isinstance(exc, SnapshotError) else f"error: --time {args.time!r}: "
-              "give a time such as 20ms, 150us or 0.02 (s)", file=sys.stderr)
+    except SnapshotError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     print(f"wrote {path}")
     return 0

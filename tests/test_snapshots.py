@@ -5,6 +5,7 @@ import json
 import warnings
 
 import numpy as np
+import pandas as pd
 import pytest
 from PIL import Image
 
@@ -35,8 +36,10 @@ def test_open_dump_time_in_seconds_radii_and_no_warnings(tiny_run):
     assert warnings.filters == before  # no global filter left behind
     assert u.trajectory.units["time"] == "s"
     assert len(times) == 4 and times[-1][0] > 0
-    for step, t in times:
-        assert t == pytest.approx(step * dt_s, rel=1e-12)
+    series = pd.read_csv(tiny_run / "timeseries.csv")
+    for step, t in times:  # the sample's simulated time (the adaptive step: not step x dt)
+        assert t == pytest.approx(float(series.loc[series["step"] == step, "time_s"].iloc[0]), rel=1e-12)
+    assert times[-1][1] > times[-1][0] * dt_s  # the step grew past the first dt
     assert times[-1][1] == pytest.approx(1e-3, rel=0.01)  # the run's 1 ms
     assert np.allclose(u.atoms.radii, 0.5)  # d = 1
 
