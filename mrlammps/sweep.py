@@ -138,7 +138,15 @@ def engine_fingerprint() -> str:
         for f in sorted(folder.iterdir()):
             if f.suffix in {".j2", ".cpp", ".h"}:
                 h.update(f.name.encode() + f.read_bytes())
+    # The Python that decides what runs: the deck, the time-step bounds and "auto" choices
+    # (dipole.every_steps), and the adaptive schedule, which is not in the deck text.
+    package = Path(__file__).resolve().parent
+    for name in DECIDING_MODULES:
+        h.update(name.encode() + (package / name).read_bytes())
     return h.hexdigest()
+
+
+DECIDING_MODULES = ("deck.py", "model.py", "stepping.py", "magnetization.py", "hamaker.py")
 
 
 def run_key(scene_data: dict[str, Any], fingerprint: str) -> str:
