@@ -1,5 +1,5 @@
 """Microstructure of a run's dump: g(r), contact network, cluster shapes, dip angles and the
-magnetic energy recomputed from a frame (MODEL.md section 4).
+magnetic energy recomputed from a frame (docs/model.md, "Stress").
 
 Everything works on an MDAnalysis Universe (``mrlammps.dumps.open_dump``) in reduced units
 (length = particle diameter d = 1) in the triclinic LAMMPS box sheared in xz. Pair vectors

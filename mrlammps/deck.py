@@ -239,7 +239,7 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         if scene.dipole.style == "point":
             coeff = "1" if scene.field.multibody_correction else "0"
             comment = (
-                f"Point dipoles (MODEL.md 2), hard cut at {rc:g} d"
+                f"Point dipoles (docs/model.md, Forces), hard cut at {rc:g} d"
                 + (", multibody correction c_m(r, theta) for r <= 1.5 d" if scene.field.multibody_correction else "")
             )
         else:

@@ -1,6 +1,6 @@
 """Tabulated interactions for `pair_style table`: the Hamaker van der Waals force.
 
-MODEL.md section 2: for two equal spheres of diameter d at centre distance R,
+docs/model.md, "Van der Waals": for two equal spheres of diameter d at centre distance R,
     U(R) = -(A/6) [ d^2/(2(R^2-d^2)) + d^2/(2 R^2) + ln(1 - d^2/R^2) ],
     F(R) = -dU/dR = -A d^6 / (6 R^3 (R^2 - d^2)^2)   (attractive),
 evaluated at R_c = max(r, s_min d) (s_min = 1.01) so that it stays finite at contact.
@@ -55,7 +55,7 @@ def table_text(
     u = (u - u[-1]) * energy_scale  # zero at the cut-off: no energy jump
     f = f * energy_scale
     header = [
-        "# Hamaker van der Waals interaction of two equal spheres (mrlammps, MODEL.md section 2)",
+        "# Hamaker van der Waals interaction of two equal spheres (mrlammps, docs/model.md, Van der Waals)",
         "# U(R) = -(A/6)[d^2/(2(R^2-d^2)) + d^2/(2R^2) + ln(1-d^2/R^2)], F = -dU/dR,",
         f"# evaluated at R = max(r, {s_min} d); shifted to U(cutoff) = 0; cut off at {cutoff_d} d",
         f"# (force there: {hamaker_force(cutoff_d):.3e} A/d).",

@@ -1,4 +1,4 @@
-"""Mutual induction (MODEL.md section 2, field.mutual_induction): each moment follows the
+"""Mutual induction (docs/model.md, "Magnetization laws"; field.mutual_induction): each moment follows the
 total local field, the external field plus the point-dipole fields of its neighbours,
 
     m_i = |m|(|H_i|) H_i / |H_i|,   H_i = H0 + sum_j (3 (m_j.n) n - m_j) / (4 pi r^3),

@@ -1,4 +1,4 @@
-"""Magnetization laws M(H) of MODEL.md section 2 (SI units, vectorised over H).
+"""Magnetization laws M(H) of docs/model.md, "Magnetization laws" (SI units, vectorised over H).
 
 Every law gives the magnitude of the magnetization M (A/m) of a sphere in a field of
 magnitude H (A/m); the moment is m = M V_p along the (local) field. The laws and their

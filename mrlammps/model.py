@@ -1,4 +1,4 @@
-"""Derived quantities of a scene (MODEL.md sections 1-3) and its reduced LAMMPS units.
+"""Derived quantities of a scene (docs/model.md, "Scene and box" to "Kinetics and rotation") and its reduced LAMMPS units.
 
 LAMMPS runs in `units lj` with length d, force F_u and time t_u = d xi / F_u, so the
 translational drag is exactly 1 and the rotational drag 1/3 (xi_r = xi d^2 / 3). F_u is the
@@ -45,12 +45,12 @@ AUTO_EVERY_STEPS = 8
 
 
 def crowding_factor(phi: float) -> float:
-    """c_h of MODEL.md section 2 (Re term neglected)."""
+    """c_h of docs/model.md, "Drag" (Re term neglected)."""
     return (1 + 5.81 * phi) / (1 - phi) ** 3 + 0.48 * phi ** (1 / 3) / (1 - phi) ** 4
 
 
 def multibody_correction(r_over_d, theta_deg):
-    """c_m(r, theta) of MODEL.md section 2; theta folded into [0, 90] degrees. Works on arrays."""
+    """c_m(r, theta) of docs/model.md, "Dipoles, with the multibody correction c_m"; theta folded into [0, 90] degrees. Works on arrays."""
     import numpy as np  # noqa: PLC0415
 
     r = np.asarray(r_over_d, dtype=float)
@@ -160,7 +160,7 @@ def resistance_torque_stiffness(scene: Scene) -> float:
 
 
 def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]:
-    """Upper bounds on dt (s) from MODEL.md section 3, each already including its safety factor."""
+    """Upper bounds on dt (s) of docs/model.md, "Time step", each already including its safety factor."""
     dv = dv or derive(scene)
     viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_edge**2 / (8 * dv.d)
     f_expected = EXPECTED_FORCE_FACTOR * max(dv.F0, viscous_chain, 1e-300)

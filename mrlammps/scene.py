@@ -1,4 +1,4 @@
-"""A scene: one condition of the Pei et al. 2020 model (MODEL.md sections 1-3), validated.
+"""A scene: one condition of the Pei et al. 2020 model (docs/model.md), validated.
 
 SI units at the interface; each field's unit is in its name or docstring. A scene is built
 in Python or loaded from TOML; unknown keys are rejected, every error names the field, the
@@ -25,7 +25,7 @@ MAX_INSERTABLE_VOLUME_FRACTION = 0.30
 DEFAULT_SCENE = Path(__file__).parent / "scenes" / "default.toml"
 
 PRESETS: dict[str, dict[str, Any]] = {
-    # MODEL.md section 5, Table 1 of the paper.
+    # docs/model.md, "Conditions studied in the paper": Table 1 of the paper.
     "general-coarse": {
         "diameter_m": 300e-9,
         "youngs_modulus_Pa": 1e9,
@@ -49,10 +49,10 @@ class _Section(BaseModel):
 
 
 class Material(_Section):
-    """The spheres (MODEL.md section 2)."""
+    """The spheres (docs/model.md, "Forces")."""
 
     preset: Literal["general-coarse", "Fe3O4@SiO2"] | None = Field(
-        None, description="fill unset material fields from a paper material (MODEL.md section 5)"
+        None, description="fill unset material fields from a paper material (docs/model.md, Conditions studied in the paper)"
     )
     diameter_m: float = Field(300e-9, gt=1e-9, le=1e-4, description="sphere diameter d, m")
     youngs_modulus_Pa: float = Field(1e9, gt=1e6, le=1e12, description="asperity Young modulus E, Pa")
@@ -83,8 +83,8 @@ DEFAULT_RESISTANCE_STIFFNESS = 0.1
 
 
 class Friction(_Section):
-    """Tangential contact friction, and optional rolling and twisting resistance (MODEL.md
-    section 2; LAMMPS pair granular's `rolling sds` and `twisting sds|marshall` models).
+    """Tangential contact friction, and optional rolling and twisting resistance (docs/model.md,
+    "Rolling and twisting resistance"; LAMMPS pair granular's `rolling sds` and `twisting sds|marshall` models).
 
     Rolling: the relative rolling displacement xi_r = integral of R_eff (omega_i - omega_j) x n
     dt (R_eff = d/4) loads a spring k_roll = rolling_stiffness * k_t * d; the torque on i is
@@ -167,7 +167,7 @@ class Friction(_Section):
 
 
 class FieldSpec(_Section):
-    """The external field and the magnetization law (MODEL.md section 2)."""
+    """The external field and the magnetization law (docs/model.md, "Magnetization laws")."""
 
     H_kA_per_m: float = Field(34.0, ge=0.0, le=5000.0, description="external field H along z, kA/m")
     magnetization: Literal["saturated", "langevin", "linear", "frohlich-kennelly"] = Field(
@@ -283,7 +283,7 @@ class Dipole(_Section):
 
 
 class Kinetics(_Section):
-    """Overdamped kinetics (MODEL.md sections 3-4)."""
+    """Overdamped kinetics (docs/model.md, "Kinetics and rotation")."""
 
     rotation: Literal["overdamped", "none"] = Field(
         "overdamped", description="overdamped: omega = gdot/2 y + T/xi_r; none: spheres never rotate"
@@ -322,7 +322,7 @@ class Run(_Section):
     dump_frames: int = Field(50, ge=0, le=100_000, description="number of per-atom dump frames (0: none)")
     vdw_cutoff_d: float = Field(1.5, gt=1.01, le=5.0, description="van der Waals cut-off, units of d")
     vdw_min_separation_d: float = Field(
-        1.01, gt=1.0, le=1.2, description="vdW force evaluated at max(r, this * d) (MODEL.md: 1.01)"
+        1.01, gt=1.0, le=1.2, description="vdW force evaluated at max(r, this * d) (docs/model.md: 1.01)"
     )
 
     @field_validator("timestep_s")
@@ -391,7 +391,7 @@ class Scene(_Section):
             problems.append(
                 f"dipole.style = {self.dipole.style!r} (a native LAMMPS dipole style) adds magnetic "
                 "torques to the spheres, which would spin them under rotation = 'overdamped' although "
-                "the moments stay along the field (MODEL.md section 4); use dipole.style = 'point' "
+                "the moments stay along the field (docs/model.md, Kinetics and rotation); use dipole.style = 'point' "
                 "or kinetics.rotation = 'none'"
             )
         if self.friction.has_resistance and self.kinetics.normal_force_cap is not None:
@@ -454,7 +454,7 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("run", "max_time_s"): None,
 }
 
-# Options named in MODEL.md that exist in the schema but are not implemented yet: refused.
+# Options named in docs/model.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
 }
 

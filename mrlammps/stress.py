@@ -1,4 +1,4 @@
-"""Pair virials per force contribution and the three shear-stress numbers of MODEL.md section 4.
+"""Pair virials per force contribution and the three shear-stress numbers of docs/model.md, "Stress".
 
 W^c_ab = (1/V) sum_pairs r_a F^c_b with r = x_i - x_j and F^c the force on i from j
 (LAMMPS's convention: its pressure tensor P is W). With non-central forces (friction;
@@ -61,7 +61,7 @@ def shear_numbers(contribution: str, w: np.ndarray) -> dict[str, float]:
 
 def point_dipole_forces(dr: np.ndarray, mi: np.ndarray, mj: np.ndarray, cm: np.ndarray | None = None) -> np.ndarray:
     """Force on i from j (reduced units, qqrd2e = 1) for point dipoles; dr = x_i - x_j.
-    MODEL.md section 2 with n = -dr/|dr| from i to j."""
+    docs/model.md, "Dipoles, with the multibody correction c_m", with n = -dr/|dr| from i to j."""
     r = np.linalg.norm(dr, axis=1)
     n = -dr / r[:, None]
     mi_n = np.einsum("pa,pa->p", mi, n)

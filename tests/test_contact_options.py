@@ -1,5 +1,5 @@
 """The normal-force cap and the per-step tangential spring (issues #5, #6): the package pair
-style mr/contact against LAMMPS granular, against MODEL.md's formulas, through the deck and
+style mr/contact against LAMMPS granular, against docs/model.md's formulas, through the deck and
 through whole runs. Real LAMMPS; expected values are written out here by hand."""
 
 from __future__ import annotations
@@ -20,7 +20,7 @@ KT = 2 / 7 * KN
 
 
 def c_m_contact_head_to_tail() -> float:
-    """c_m(r = d, theta = 0) of MODEL.md 2, written out."""
+    """c_m(r = d, theta = 0) of docs/model.md (Forces), written out."""
     return 1 + (3 - 2) ** 2 * (0.6017 / (1 + math.exp((0 - 34.55) / 12.52)) - 0.2279)
 
 
@@ -218,7 +218,7 @@ run             0 post no
 
 
 def _expected_per_step(x: np.ndarray, v: float, dt: float, mu: float) -> tuple[np.ndarray, float]:
-    """MODEL.md 2, per-step reading: tangential force on sphere 1, F_t = -k_t v_t dt with
+    """docs/model.md (Decisions), per-step reading: tangential force on sphere 1, F_t = -k_t v_t dt with
     k_t = KT a, clipped at mu F_n; and F_n."""
     dx = x[0] - x[1]
     r = np.linalg.norm(dx)

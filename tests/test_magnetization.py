@@ -1,4 +1,4 @@
-"""Magnetization laws (MODEL.md section 2, issue #6): each law against its formula written
+"""Magnetization laws (docs/model.md "Magnetization laws", issue #6): each law against its formula written
 out here by hand, at the model level and through a real deck (the moment LAMMPS holds and
 the dipole force it computes), plus the validation of the laws' parameters."""
 
@@ -75,7 +75,7 @@ def test_moment_follows_H():
 
 
 def test_langevin_defaults_saturate_coarse_spheres():
-    """MODEL.md 2: with V_m = V_p (default) and T = 298 K, xi >> 1 and m = Ms V_p (1 - 1/xi)."""
+    """docs/model.md (Magnetization laws): with V_m = V_p (default) and T = 298 K, xi >> 1 and m = Ms V_p (1 - 1/xi)."""
     scene = scene_from_dict({"field": {"magnetization": "langevin", "H_kA_per_m": 34.0}})
     xi = MU0 * MS * VP * 34e3 / (KB * 298.0)
     assert xi > 1e4

@@ -1,4 +1,4 @@
-"""A deck holds only what its scene uses (MODEL.md options switched off leave no trace),
+"""A deck holds only what its scene uses (docs/model.md options switched off leave no trace),
 and each minimal deck still runs."""
 
 import pytest

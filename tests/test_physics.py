@@ -1,7 +1,7 @@
-"""End-to-end physics checks (MODEL.md section 6): scene -> package deck -> real LAMMPS ->
-package output, in SI units against MODEL.md's formulas computed here by hand.
+"""End-to-end physics checks (docs/model.md, "Analytic checks"): scene -> package deck -> real LAMMPS ->
+package output, in SI units against docs/model.md's formulas computed here by hand.
 
-Every expected value is written out from MODEL.md (not taken from the package), and every
+Every expected value is written out from docs/model.md (not taken from the package), and every
 tolerance is tight enough that a factor of 2 or a flipped sign fails.
 """
 
@@ -23,13 +23,13 @@ ZETA3 = 1.2020569031595942
 
 
 def moment_SI(scene) -> float:
-    """Saturated moment m = Ms * pi d^3 / 6 (MODEL.md 2)."""
+    """Saturated moment m = Ms * pi d^3 / 6 (docs/model.md, Forces)."""
     d = scene.material.diameter_m
     return scene.material.saturation_magnetization_A_per_m * math.pi * d**3 / 6
 
 
 def c_m_hand(r_over_d: float, theta_deg: float) -> float:
-    """MODEL.md 2, written out again (theta folded into [0, 90])."""
+    """docs/model.md (Forces), written out again (theta folded into [0, 90])."""
     if r_over_d > 1.5:
         return 1.0
     th = min(theta_deg, 180.0 - theta_deg)
@@ -37,14 +37,14 @@ def c_m_hand(r_over_d: float, theta_deg: float) -> float:
 
 
 def drag_SI(scene) -> float:
-    """xi = 3 pi eta d c_h with the crowding factor c_h(phi) of MODEL.md 2 (Re term dropped)."""
+    """xi = 3 pi eta d c_h with the crowding factor c_h(phi) of docs/model.md, Drag (Re term dropped)."""
     phi = scene.system.volume_fraction
     c_h = (1 + 5.81 * phi) / (1 - phi) ** 3 + 0.48 * phi ** (1 / 3) / (1 - phi) ** 4
     return 3 * math.pi * scene.fluid.viscosity_Pa_s * scene.material.diameter_m * c_h
 
 
 def hertz_SI(scene, delta_m: float) -> float:
-    """F_n = (2/3) E/(1-nu^2) sqrt(h) delta^1.5, h = asperity_height_d * d (MODEL.md 2)."""
+    """F_n = (2/3) E/(1-nu^2) sqrt(h) delta^1.5, h = asperity_height_d * d (docs/model.md, Forces)."""
     m = scene.material
     h = m.asperity_height_d * m.diameter_m
     return (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(h) * delta_m**1.5
@@ -95,13 +95,13 @@ def test_two_dipoles_force(make_scene, live_deck, by_id, axis, separation, corre
     expected[k] = sign * magnitude
     assert f[0] == pytest.approx(expected, rel=1e-9, abs=1e-9 * magnitude), (
         f"dipole force on sphere 1 ({axis}, r = {separation} d, c_m {'on' if correction else 'off'}): "
-        f"LAMMPS {f[0]} N, MODEL.md {expected} N"
+        f"LAMMPS {f[0]} N, docs/model.md {expected} N"
     )
     assert f[1] == pytest.approx(-expected, rel=1e-9, abs=1e-9 * magnitude), "Newton's third law"
 
 
 def test_dipole_pair_drifts_at_F_over_xi(make_scene, live_deck, by_id):
-    """Overdamped kinetics (MODEL.md 3, 6): no flow, one explicit step, v = F / xi."""
+    """Overdamped kinetics (docs/model.md, Kinetics and rotation; Analytic checks): no flow, one explicit step, v = F / xi."""
     dt = 1e-6
     scene = make_scene(
         {
@@ -139,7 +139,7 @@ def test_hertz_normal_force(make_scene, live_deck, by_id, delta_d, E):
     # sphere 1 sits at lower x: pushed to -x
     assert f[0, 0] == pytest.approx(-expected, rel=1e-6), (
         f"Hertz force at delta = {delta_d} d, E = {E:g} Pa: LAMMPS {f[0, 0]:.6e} N, "
-        f"MODEL.md -{expected:.6e} N"
+        f"docs/model.md -{expected:.6e} N"
     )
     assert f[1, 0] == pytest.approx(expected, rel=1e-6)
     np.testing.assert_allclose(f[:, 1:], 0.0, atol=1e-12 * expected)

@@ -26,7 +26,7 @@ def dimer_scene(make_scene, friction: dict):
 
 def reduced_contact(scene, force_unit: float) -> dict[str, float]:
     """Hertz normal force, Mindlin coefficient and contact radius of the dimer (reduced units),
-    from MODEL.md's law F_n = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2) and k_t = (2/7) |F_n| / delta."""
+    from docs/model.md's law F_n = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2) and k_t = (2/7) |F_n| / delta."""
     m = scene.material
     d = m.diameter_m
     e_star = m.youngs_modulus_Pa / (1 - m.poisson_ratio**2)

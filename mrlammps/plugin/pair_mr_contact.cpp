@@ -12,7 +12,7 @@
          accumulated: F_t = -k_t xi, xi += v_t dt kept in the contact plane, Coulomb clip
                       with truncation of xi: LAMMPS `granular hertz KN 0 tangential
                       mindlin KT 0 MU` (no damping), step for step
-         per-step:    F_t = -k_t v_t dt clipped at MU |F_n|, no history (MODEL.md 2,
+         per-step:    F_t = -k_t v_t dt clipped at MU |F_n|, no history (docs/model.md "Decisions where the paper is ambiguous",
                       the paper's literal reading: time-step dependent)
 
    Relative velocity, contact plane, torques (lever arm R - delta/2 on each sphere),
