@@ -71,6 +71,8 @@ import numpy as np
 import pandas as pd
 from MDAnalysis.analysis.base import AnalysisBase
 
+from mrlammps.fileio import atomic_write_json
+from mrlammps.model import zeeman_energy_J
 from mrlammps.stress import (pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
                              sf_dipole_forces)
 
@@ -81,7 +83,6 @@ PLATE_ASPECT = 2.0  # the wider transverse extent exceeds the narrower one by mo
 PLATE_MIN_WIDTH = 2.5  # ... and is at least this many spheres (w = sqrt(12 l + 1): 3 rows -> 2.65..3)
 CONTACT_TOL = 0.05
 DIP_BINS = np.linspace(-90.0, 90.0, 37)
-MU0 = 4e-7 * np.pi
 CLASS_COLORS = {"single": "0.7", "chain": "tab:blue", "thick_chain": "tab:red",
                 "plate": "tab:green", "compact": "tab:orange", "network": "tab:purple"}
 
@@ -614,18 +615,6 @@ def write_lammps_dump(path, frames) -> Path:
 
 
 # ---------------------------------------------------------------------------- a run
-def _zeeman_J(run_dir: Path, summary: dict) -> float:
-    """-mu0 m H per particle (J) from the run's scene.toml, 0 if unavailable."""
-    try:
-        import tomllib  # noqa: PLC0415
-
-        scene = tomllib.loads((run_dir / "scene.toml").read_text())
-        h = float(scene.get("field", {}).get("H_kA_per_m", 0.0)) * 1e3
-        return -MU0 * float(summary["derived"]["moment"]) * h
-    except Exception:  # noqa: BLE001
-        return 0.0
-
-
 def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
                 energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None) -> pd.DataFrame:
     """One row per dump frame (step, time_s, contact number, clusters, class fractions,
@@ -642,7 +631,8 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     dt_of = step_dt_s(run_dir)  # the last step's dt at a frame (the adaptive step changes it)
     energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
     stress_Pa = summary["units"]["stress_Pa"]
-    zeeman_J = _zeeman_J(run_dir, summary)
+    # -mu0 m H per particle (J), as in the run's time series (0 for a summary without moments)
+    zeeman_J = zeeman_energy_J(float(summary.get("derived", {}).get("moment", 0.0)), scene.field.H_kA_per_m)
     u = open_dump(run_dir)
     n_frames = u.trajectory.n_frames
     frames = list(range(0, n_frames, step or 1))
@@ -725,19 +715,30 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
         "g_r": {"r_d": list(0.5 * (edges[1:] + edges[:-1])),
                 **{f"t={t:.4g}s": list(g) for t, g in g_frames.values()}},
     }
-    (run_dir / "structure_summary.json").write_text(json.dumps(out, indent=2, default=float) + "\n")
+    atomic_write_json(run_dir / "structure_summary.json", out, default=float)
     if plot:
         _plot_structure(run_dir / "structure.png", df, edges, g_frames)
     return df
 
 
+def analyze_and_record(run_dir) -> pd.DataFrame:
+    """``analyze_run`` on a finished run, and its structure summary stored under
+    ``summary["structure"]`` in the run's summary.json (what ``mrlammps analyze`` and
+    ``mrlammps study`` do for each run)."""
+    run_dir = Path(run_dir)
+    frame = analyze_run(run_dir)
+    structure = json.loads((run_dir / "structure_summary.json").read_text())
+    summary_path = run_dir / "summary.json"
+    summary = json.loads(summary_path.read_text())
+    summary["structure"] = structure
+    atomic_write_json(summary_path, summary, default=float)
+    return frame
+
+
 def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
-    import matplotlib  # noqa: PLC0415
+    from mrlammps.plots import subplots  # noqa: PLC0415
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    fig, (a, b) = plt.subplots(1, 2, figsize=(10, 4))
+    fig, (a, b) = subplots(1, 2, figsize=(10, 4))
     r = 0.5 * (edges[1:] + edges[:-1])
     for t, g in g_frames.values():
         a.plot(r, g, label=f"t = {t * 1e3:.3g} ms")
@@ -752,7 +753,6 @@ def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
     b.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=100)
-    plt.close(fig)
 
 
 def snapshot(run_dir, frame: int = -1, out_png=None, tol: float = CONTACT_TOL, renderer: str = "matplotlib") -> Path:

@@ -177,24 +177,9 @@ def _failure_note(summary: dict, who: str) -> str | None:
     return f"note: {who} {status}{error}"
 
 
-def _analyze_one(run_dir: Path):
-    import json  # noqa: PLC0415
-    import os  # noqa: PLC0415
-
-    from mrlammps.analysis import analyze_run  # noqa: PLC0415
-
-    frame = analyze_run(run_dir)
-    structure = json.loads((run_dir / "structure_summary.json").read_text())
-    summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text())
-    summary["structure"] = structure
-    tmp = summary_path.with_name("summary.json.tmp")
-    tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    os.replace(tmp, summary_path)
-    return frame
-
-
 def cmd_analyze(args) -> int:
+    from mrlammps.analysis import analyze_and_record  # noqa: PLC0415
+
     target = Path(args.run_dir)
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
         from mrlammps.sweep import RUNS, run_status, write_results  # noqa: PLC0415
@@ -202,7 +187,7 @@ def cmd_analyze(args) -> int:
         done = 0
         for run_dir in sorted((target / RUNS).iterdir()):
             if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists():
-                _analyze_one(run_dir)
+                analyze_and_record(run_dir)
                 done += 1
         write_results(target)
         print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
@@ -211,7 +196,7 @@ def cmd_analyze(args) -> int:
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
         return 2
     summary = _run_summary(target)
-    frame = _analyze_one(target)
+    frame = analyze_and_record(target)
     note = _failure_note(summary, f"the run {target}")
     if note:
         print(note)

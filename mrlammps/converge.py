@@ -181,10 +181,9 @@ def run_convergence(
 
 def plot_convergence(result: pd.DataFrame, out_png: Path, observable: str = "tau_plate_total_Pa") -> Path:
     """log-log |error| against wall time per axis, with each axis's noise floor dashed."""
-    from mrlammps.plots import _pyplot, _save  # noqa: PLC0415
+    from mrlammps.plots import save_figure, subplots  # noqa: PLC0415
 
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6.5, 4.5))
+    fig, ax = subplots(figsize=(6.5, 4.5))
     data = result[result["observable"] == observable]
     for k, (axis, g) in enumerate(data.groupby("axis", sort=False)):
         color = f"C{k}"
@@ -201,4 +200,4 @@ def plot_convergence(result: pd.DataFrame, out_png: Path, observable: str = "tau
     ax.set_ylabel(f"|error| of {observable} (Pa)")
     ax.set_title("error vs cost; dashed: noise floor (reference's standard error, star)", fontsize=9)
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)

@@ -16,7 +16,8 @@ from typing import Any
 import jinja2
 
 from mrlammps import __version__
-from mrlammps.model import Derived, TimestepChoice, choose_timestep, derive, dipole_every_steps, multibody_correction
+from mrlammps.model import (MINDLIN_RATIO, Derived, TimestepChoice, choose_timestep, derive, dipole_every_steps,
+                            hertz_kn_Pa, multibody_correction)
 from mrlammps.hamaker import table_text
 from mrlammps.scene import Scene
 
@@ -81,6 +82,17 @@ class Deck:
     def dump_at_command(self, step: int | None) -> str:
         """The command that makes the next dump frame fall on ``step`` (None: no frame due)."""
         return _runtime().dump_every(DUMP_NEVER if step is None else int(step))
+
+    def body_in(self, directory: str | Path) -> str:
+        """``body`` with the files it reads and writes (vdW table, dump) named by their
+        absolute paths in ``directory``, for running it from any working directory (the
+        engine never changes the process's: unsafe with threads and notebooks)."""
+        where = str(Path(directory).resolve())
+        if '"' in where or "\n" in where:
+            raise DeckError(f"the run directory {where!r} contains a double quote or a line break, "
+                            "which LAMMPS cannot take in a file name: choose another directory")
+        return _environment().get_template("scene.lmp.j2").render(
+            **self.context, file_dir=where, standalone_run_steps=None)
 
     @property
     def text(self) -> str:
@@ -266,7 +278,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
             {
                 "name": VDW_STYLE,
                 "style_args": f"{VDW_STYLE} linear {TABLE_POINTS}",
-                "coeff_args": f"{VDW_TABLE_FILE} HAMAKER {_num(scene.run.vdw_cutoff_d)}",
+                "file": VDW_TABLE_FILE,  # read by LAMMPS from beside the deck
+                "coeff_args": f"HAMAKER {_num(scene.run.vdw_cutoff_d)}",
                 "comment": (
                     f"van der Waals (Hamaker, A = {scene.material.hamaker_J:g} J) at max(r, "
                     f"{scene.run.vdw_min_separation_d:g} d), cut off at {scene.run.vdw_cutoff_d:g} d"
@@ -276,12 +289,11 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         pressure_computes.append({"id": "pres_vdw", "substyle": VDW_STYLE})
         contributions.append("vdw")
 
-    # Hertz through asperities: F_n = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2). LAMMPS hertz is
-    # F_n = k_n a delta with a = sqrt(R_eff delta), R_eff = d/4: k_n = (4/3) E/(1-nu^2) sqrt(h/d).
+    # Hertz through asperities in LAMMPS's hertz form (model.hertz_kn_Pa), Mindlin k_t = 2/7 k_n.
     mat = scene.material
-    kn_si = (4 / 3) * mat.youngs_modulus_Pa / (1 - mat.poisson_ratio**2) * math.sqrt(mat.asperity_height_d)
+    kn_si = hertz_kn_Pa(mat)
     kn = kn_si * dv.d**2 / dv.force_unit
-    kt = 2 / 7 * kn
+    kt = MINDLIN_RATIO * kn
     cap = scene.kinetics.normal_force_cap
     per_step = scene.friction.spring == "per-step"
     if cap is not None or per_step:
@@ -420,8 +432,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         "dump_contact_virial": bool(use_plugin and "tangential" in contributions),
     }
     env = _environment()
-    body = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=None)
-    full = env.get_template("scene.lmp.j2").render(**context, standalone_run_steps=run_commands(total_steps))
+    body = env.get_template("scene.lmp.j2").render(**context, file_dir=None, standalone_run_steps=None)
+    full = env.get_template("scene.lmp.j2").render(**context, file_dir=None, standalone_run_steps=run_commands(total_steps))
     assert full.startswith(body)
     return Deck(
         scene=scene,

@@ -23,7 +23,7 @@ import numpy as np
 from mrlammps import stress
 from mrlammps.deck import Deck, DeckError
 from mrlammps.lammps_loader import lammps_module, new_instance
-from mrlammps.model import MU0
+from mrlammps.model import zeeman_energy_J
 from mrlammps.stepping import TimeStepper
 
 TIMESERIES_FILE = "timeseries.csv"
@@ -51,16 +51,6 @@ class RunOutcome:
     lammps_version: int | None = None  # LAMMPS's numeric version date, e.g. 20250722
     timestep: dict[str, Any] | None = None  # the schedule that ran (mrlammps.stepping.TimeStepper.describe)
     precision: dict[str, Any] | None = None  # run.target_sem_percent: what the extension reached
-
-
-@contextlib.contextmanager
-def _working_directory(path: Path):
-    old = Path.cwd()
-    os.chdir(path)
-    try:
-        yield
-    finally:
-        os.chdir(old)
 
 
 def timeseries_columns(contributions: list[str]) -> list[str]:
@@ -255,7 +245,7 @@ class Sampler:
             row[f"W_{axis}{axis}_total_Pa"] = w_total[a, a] * to_pa
         if "magnetic" in contributions:
             pair_energy = lmp.numpy.extract_compute("mag_energy", self.GLOBAL, self.SCALAR)
-            zeeman = -MU0 * dv.moment * scene.field.H_kA_per_m * 1e3
+            zeeman = zeeman_energy_J(dv.moment, scene.field.H_kA_per_m)
             row["magnetic_energy_per_particle_J"] = zeeman + float(pair_energy) * dv.energy_unit / self.n
         row["contact_number"] = 2.0 * n_contacts / self.n
         row["max_overlap_d"] = max_overlap
@@ -342,6 +332,7 @@ def run_deck(
     rows, and only rank 0 writes timeseries.csv (LAMMPS writes its log and dumps from rank 0).
     A scene that cannot run on K ranks raises ParallelUnsupported before any command runs."""
     run_dir = Path(run_dir)
+    body = deck.body_in(run_dir)  # file names absolute: the working directory is never changed
     columns = timeseries_columns(deck.contributions)
     n = deck.scene.system.n_particles
     rows: list[dict[str, float]] = []
@@ -359,11 +350,11 @@ def run_deck(
     stop = _StopRequest()
     precision: dict[str, Any] = {}
     try:
-        with _working_directory(run_dir), open(TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
+        with open(run_dir / TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
             writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
             writer.writeheader()
             try:
-                lmp.commands_string(deck.body)
+                lmp.commands_string(body)
                 natoms = lmp.get_natoms()
                 if natoms != n:
                     raise SimulationFailed(

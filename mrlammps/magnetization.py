@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-MU0 = 4e-7 * math.pi  # T m / A, as in mrlammps.model
-K_BOLTZMANN = 1.380649e-23  # J / K
+from mrlammps.constants import K_BOLTZMANN, MU0
+
 DEFAULT_TEMPERATURE_K = 298.0
 
 

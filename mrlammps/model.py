@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from mrlammps.constants import MU0
 from mrlammps.magnetization import magnetization
-from mrlammps.scene import Scene
+from mrlammps.scene import Material, Scene
 
-MU0 = 4e-7 * math.pi  # vacuum permeability, T m / A (the paper's value)
+# Mindlin tangential stiffness as a fraction of the Hertz normal one (docs/model.md, "Mindlin
+# spring and Coulomb friction"): k_t = (2/7) k_n, both multiplied by the contact radius.
+MINDLIN_RATIO = 2 / 7
 ZETA3 = 1.2020569031595942
 
 # Explicit overdamped Euler is stable for dt < ~0.65 xi / k_eff (LAMMPS-NOTES.md "Stability").
@@ -58,6 +61,27 @@ def multibody_correction(r_over_d, theta_deg):
     th = np.where(th > 90.0, 180.0 - th, th)
     corr = 1 + (3 - 2 * r) ** 2 * (0.6017 / (1 + np.exp((th - 34.55) / 12.52)) - 0.2279)
     return np.where(r <= 1.5, corr, 1.0)
+
+
+def hertz_kn_Pa(material: Material) -> float:
+    """k_n (Pa) of LAMMPS's granular `hertz` model, F_n = k_n a delta with a = sqrt(R_eff delta),
+    R_eff = d/4, for the asperity law of docs/model.md, "Hertz normal contact":
+    k_n = (4/3) E/(1-nu^2) sqrt(h/d). ``hertz_prefactor`` is the same law as F_n = K delta^1.5."""
+    m = material
+    return (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
+
+
+def hertz_prefactor(material: Material) -> float:
+    """K (N / m^1.5) of F_n = K delta^(3/2) = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2) (h in m),
+    i.e. k_n sqrt(d) / 2 of ``hertz_kn_Pa`` (written out here so that its rounding, and the
+    time steps derived from it, stay as they were)."""
+    m = material
+    return (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d * m.diameter_m)
+
+
+def zeeman_energy_J(moment_A_m2: float, H_kA_per_m: float) -> float:
+    """-mu0 m H: the energy (J) of one moment along the external field."""
+    return -MU0 * moment_A_m2 * H_kA_per_m * 1e3
 
 
 @dataclass(frozen=True)
@@ -110,7 +134,7 @@ def derive(scene: Scene) -> Derived:
     xi = 3 * math.pi * scene.fluid.viscosity_Pa_s * d * ch
     xi_r = math.pi * scene.fluid.viscosity_Pa_s * d**3 * ch
     box = (scene.system.n_particles * vp / phi) ** (1 / 3)
-    k_hertz = (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d * d)
+    k_hertz = hertz_prefactor(m)
     # Contact force scale for moment-free scenes: the Hertz force at 1e-3 d overlap.
     force_unit = F0 if F0 > 0 else k_hertz * (1e-3 * d) ** 1.5
     return Derived(
@@ -148,11 +172,11 @@ class TimestepChoice:
 def resistance_torque_stiffness(scene: Scene) -> float:
     """Largest torque per radian (N m) of the sds rolling / twisting springs (scene.Friction):
     k_roll R_eff^2 and k_tw, both ratio * k_t * d * R_eff^2 with k_t the Mindlin coefficient
-    (2/7) (4/3) E/(1-nu^2) sqrt(h/d) in Pa; 0 without them. (Marshall twisting,
+    MINDLIN_RATIO * hertz_kn_Pa in Pa; 0 without them. (Marshall twisting,
     k_t a^2 / 2 with the contact radius a << d, is far softer and bounds nothing.)"""
     f, m = scene.friction, scene.material
     d = m.diameter_m
-    kt = (2 / 7) * (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
+    kt = MINDLIN_RATIO * hertz_kn_Pa(m)
     ratios = ([f.rolling_stiffness_ratio] if f.rolling_mu > 0 else []) + (
         [f.twisting_stiffness_ratio] if f.twisting == "sds" else []
     )

@@ -124,24 +124,23 @@ def fixed_conditions(run_dirs: list[str | Path]) -> dict[str, Any]:
     return {k: v for k, v in flat[0].items() if all(f.get(k) == v for f in flat[1:])}
 
 
-def _pyplot():
-    import matplotlib  # noqa: PLC0415
+def subplots(*args, figsize=None, dpi=None, layout=None, **kwargs):
+    """``plt.subplots`` without pyplot: a Figure of its own, outside pyplot's global figure
+    registry, and no backend chosen here (that is the caller's; ``savefig`` writes PNG files
+    with Agg whatever the backend). Returns (figure, axes) as ``plt.subplots`` does."""
+    from matplotlib.figure import Figure  # noqa: PLC0415
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
-    return plt
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
+    return fig, fig.subplots(*args, **kwargs)
 
 
-def _save(fig, out_png: str | Path, caption_lines: int = 0) -> Path:
-    import matplotlib.pyplot as plt  # noqa: PLC0415
-
+def save_figure(fig, out_png: str | Path, caption_lines: int = 0) -> Path:
+    """Lay out ``fig`` (room for ``caption_lines`` of caption under the axes) and write it."""
     # leave room under the axes for a caption of this many lines (fig.text at the bottom)
     bottom = min(0.45, (caption_lines * 11 + 8) / (fig.get_figheight() * 72)) if caption_lines else 0.0
     fig.tight_layout(rect=(0, bottom, 1, 1))
     out_png = Path(out_png)
     fig.savefig(out_png, dpi=120)
-    plt.close(fig)
     return out_png
 
 
@@ -190,11 +189,10 @@ def sweep_figure(
     conditions.update({c: done[c].iloc[0] for c in fields if c not in varying})
     shown = {k: conditions[k] for k in CAPTION_FIELDS if k in conditions and k != x and k not in varying}
 
-    plt = _pyplot()
     panels = list(done.groupby(panel_fields, sort=True, dropna=False)) if panel_fields else [((), done)]
     ncols = min(3, len(panels))
     nrows = -(-len(panels) // ncols)
-    fig, axs = plt.subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows + 0.4), squeeze=False, sharey=True)
+    fig, axs = subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows + 0.4), squeeze=False, sharey=True)
     has_sem = f"{y}_sem" in done.columns
     out = SweepFigure(fig, averaged=averaged, fixed=shown)
     kinds = set()
@@ -256,7 +254,7 @@ def plot_sweep(
 ) -> Path:
     """``sweep_figure`` saved as a PNG."""
     sf = sweep_figure(table, x, y=y, group=group, average=average, fixed=fixed)
-    return _save(sf.figure, out_png, caption_lines=sf.caption_lines)
+    return save_figure(sf.figure, out_png, caption_lines=sf.caption_lines)
 
 
 def plot_timeseries(
@@ -267,8 +265,7 @@ def plot_timeseries(
 
     from mrlammps.results import read_timeseries  # noqa: PLC0415
 
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = subplots(figsize=(7, 4.2))
     for k, run_dir in enumerate(run_dirs):
         ts = read_timeseries(run_dir)
         name = labels[k] if labels else str(run_dir)
@@ -279,7 +276,7 @@ def plot_timeseries(
     ax.set_xlabel("time t (ms)")
     ax.set_ylabel(label(column))
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
@@ -287,23 +284,21 @@ def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") ->
     from mrlammps.results import read_timeseries  # noqa: PLC0415
 
     ts = read_timeseries(run_dir)
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(7, 4.2))
+    fig, ax = subplots(figsize=(7, 4.2))
     for col in [c for c in ts.columns if c.startswith(f"tau_{kind}_")]:
         name = col.removeprefix(f"tau_{kind}_").removesuffix("_Pa")
         ax.plot(ts["time_s"] * 1e3, ts[col], lw=2 if name == "total" else 1, label=name)
     ax.set_xlabel("t (ms)")
     ax.set_ylabel(label(f"tau_{kind}_total_Pa").replace(" (Pa)", ", split by contribution (Pa)"))
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)
 
 
 def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
     """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
     import json  # noqa: PLC0415
 
-    plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(6, 4.2))
+    fig, ax = subplots(figsize=(6, 4.2))
     for k, run_dir in enumerate(run_dirs):
         g = json.loads((Path(run_dir) / "structure_summary.json").read_text())["g_r"]
         last = [key for key in g if key != "r_d"][-1]
@@ -311,4 +306,4 @@ def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str]
     ax.set_xlabel("r / d")
     ax.set_ylabel("g(r)")
     ax.legend(fontsize=8)
-    return _save(fig, out_png)
+    return save_figure(fig, out_png)

@@ -46,7 +46,7 @@ def quick_matrix(matrix: Matrix) -> Matrix:
 def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = False, jobs: int | None = None,
               progress: bool = True) -> Path:
     """Run, analyse and report one matrix; returns the report's path."""
-    from mrlammps.cli import _analyze_one  # noqa: PLC0415
+    from mrlammps.analysis import analyze_and_record  # noqa: PLC0415
     from mrlammps.sweep import run_status, write_results  # noqa: PLC0415
 
     matrix = load_matrix(matrix_path)
@@ -58,7 +58,7 @@ def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = Fal
         run_dir = out_dir / RUNS / key
         if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists() \
                 and not (run_dir / "structure_summary.json").exists():
-            _analyze_one(run_dir)
+            analyze_and_record(run_dir)
     table = write_results(out_dir)
     return write_report(out_dir, matrix, table, source=Path(matrix_path), quick=quick)
 

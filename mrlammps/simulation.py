@@ -28,7 +28,7 @@ from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_F
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
-from mrlammps.tomlio import dumps_toml
+from mrlammps.fileio import atomic_write_text, dumps_toml
 
 SUMMARY_FILE = "summary.json"
 SCENE_FILE = "scene.toml"
@@ -176,12 +176,6 @@ def cost_line(deck: Deck) -> str:
             f"estimated wall time ~{format_duration(estimated_wall_s(deck))} on one core")
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None, *,
             write: bool = True, min_window_samples: int = MIN_WINDOW_SAMPLES) -> Deck:
     """Build the deck and (``write``: rank 0 under mpirun) write it and the resolved scene.
@@ -193,7 +187,7 @@ def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, position
     check_sampling(scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, min_window_samples)
     if write:
         deck.write(run_dir)
-        _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
+        atomic_write_text(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
     return deck
 
 
@@ -415,7 +409,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         },
     }
     if rank == 0:
-        _atomic_write(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
+        atomic_write_text(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
     return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
 
 

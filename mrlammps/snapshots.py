@@ -141,10 +141,6 @@ VIEWS = (("side view (xz): flow x, field and gradient z", 0, 2, 1, -1),
 def render_matplotlib(view: FrameView, out_png: str | Path, size: tuple[int, int] = (1600, 800)):
     """Side (xz) and top (xy) projections, each sphere a circle of radius r in data units.
     Returns (path, figure axes) with the figure closed; the axes keep their collections."""
-    import matplotlib  # noqa: PLC0415
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt  # noqa: PLC0415
     from matplotlib.collections import LineCollection, PatchCollection  # noqa: PLC0415
     from matplotlib.colors import to_rgb  # noqa: PLC0415
     from matplotlib.lines import Line2D  # noqa: PLC0415
@@ -155,7 +151,9 @@ def render_matplotlib(view: FrameView, out_png: str | Path, size: tuple[int, int
     # The layout is drawn on a 12-inch-wide page and the dpi scales it to the pixels asked
     # for, so that a small image is the same picture, smaller (nothing clipped or collapsed).
     dpi = size[0] / PAGE_IN
-    fig, axs = plt.subplots(1, 2, figsize=(PAGE_IN, PAGE_IN * size[1] / size[0]), dpi=dpi, layout="constrained")
+    from mrlammps.plots import subplots  # noqa: PLC0415
+
+    fig, axs = subplots(1, 2, figsize=(PAGE_IN, PAGE_IN * size[1] / size[0]), dpi=dpi, layout="constrained")
     rgb = np.array([to_rgb(CLASS_COLORS[c]) for c in view.classes])
     segs = _box_segments(view.cell)
     for ax, (title, h, v, depth, sign) in zip(axs, VIEWS):
@@ -184,7 +182,6 @@ def render_matplotlib(view: FrameView, out_png: str | Path, size: tuple[int, int
     fig.suptitle(title, fontsize=12)
     out_png = Path(out_png)
     fig.savefig(out_png, dpi=dpi)
-    plt.close(fig)
     return out_png, axs
 
 

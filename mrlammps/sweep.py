@@ -42,6 +42,7 @@ from typing import Any, Callable
 import pandas as pd
 
 from mrlammps import PHYSICS_VERSION
+from mrlammps.fileio import atomic_write_text, atomic_write_with, dumps_toml, toml_value
 from mrlammps.scene import DEFAULT_SCENE, SceneError, apply_overrides, read_scene_dict, scene_from_dict
 
 MANIFEST = "sweep.json"
@@ -97,7 +98,7 @@ def load_matrix(path: str | Path) -> Matrix:
         raise MatrixError(f"{path}: unknown top-level keys {sorted(unknown)} (allowed: name, base, set, axes, zip)")
     base_path = (path.parent / data["base"]) if "base" in data else DEFAULT_SCENE
     base = read_scene_dict(base_path)
-    overrides = [f"{k}={_toml_value(v)}" for k, v in (data.get("set") or {}).items()]
+    overrides = [f"{k}={toml_value(v)}" for k, v in (data.get("set") or {}).items()]
     base = apply_overrides(base, overrides)
     axes = data.get("axes") or {}
     zips = data.get("zip") or []
@@ -114,14 +115,6 @@ def load_matrix(path: str | Path) -> Matrix:
         raise MatrixError(f"{path}: fields on more than one axis: {sorted(dup)}")
     name = str(data.get("name", path.stem))
     return Matrix(name=name, base=base, axes=axes, zips=zips, fixed=list(data.get("set") or {}))
-
-
-def _toml_value(v: Any) -> str:
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        return json.dumps(v)
-    return repr(v)
 
 
 def engine_fingerprint() -> str:
@@ -159,7 +152,7 @@ def expand(matrix: Matrix) -> list[RunSpec]:
                 values.update(dict(item))
             else:
                 values[item[0]] = item[1]
-        data = apply_overrides(matrix.base, [f"{k}={_toml_value(v)}" for k, v in values.items()])
+        data = apply_overrides(matrix.base, [f"{k}={toml_value(v)}" for k, v in values.items()])
         label = ", ".join(f"{k}={v}" for k, v in values.items())
         try:
             scene = scene_from_dict(data, label or "base")
@@ -175,12 +168,6 @@ def expand(matrix: Matrix) -> list[RunSpec]:
     if problems:
         raise SceneError(problems, f"matrix {matrix.name}")
     return specs
-
-
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
 
 
 def read_summary(run_dir: Path) -> dict[str, Any] | None:
@@ -241,7 +228,7 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
         except Exception as exc:  # a run that cannot even start is a failed run, not a dead sweep
             summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "provenance": {"wall_s": time.perf_counter() - started}}
-            _atomic_write(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
+            atomic_write_text(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
             return {"status": "failed", "reused": False, "error": summary["error"]}
 
 
@@ -273,7 +260,6 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     import subprocess  # noqa: PLC0415
     import sys  # noqa: PLC0415
 
-    from mrlammps.tomlio import dumps_toml  # noqa: PLC0415
 
     mpirun = mpirun_path()
     scene_file = run_dir.parent / f".{run_dir.name}.input.toml"  # beside, not in: a run never writes over its input
@@ -285,7 +271,7 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     status = run_status(run_dir)
     if status is None:  # died before writing its summary
         error = f"mpirun exited {proc.returncode}: {proc.stderr.strip()[-2000:]}"
-        _atomic_write(run_dir / "summary.json", json.dumps({"status": "failed", "error": error}) + "\n")
+        atomic_write_text(run_dir / "summary.json", json.dumps({"status": "failed", "error": error}) + "\n")
         return {"status": "failed", "reused": False, "error": error}
     return {"status": status, "reused": False, "error": (read_summary(run_dir) or {}).get("error")}
 
@@ -337,7 +323,7 @@ def write_manifest(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec], merge:
             names = old.get("name") if old.get("name") == matrix.name else f"{old.get('name')}+{matrix.name}"
             manifest = {"name": names, "axes": axes, "set": {**old.get("set", {}), **fixed},
                         "definitions": definitions, "runs": _union(old["runs"], runs)}
-    _atomic_write(path, json.dumps(manifest, indent=2, default=str) + "\n")
+    atomic_write_text(path, json.dumps(manifest, indent=2, default=str) + "\n")
 
 
 def _union(old: list[dict], new: list[dict]) -> list[dict]:
@@ -397,10 +383,7 @@ def write_results(sweep_dir: Path) -> pd.DataFrame:
             stored[col] = stored[col].astype(str)
     for suffix, writer in ((".parquet", lambda p: stored.to_parquet(p, index=False)),
                            (".csv", lambda p: stored.to_csv(p, index=False))):
-        final = sweep_dir / f"{RESULTS}{suffix}"
-        tmp = sweep_dir / f".{RESULTS}.{os.getpid()}{suffix}"
-        writer(tmp)
-        os.replace(tmp, final)
+        atomic_write_with(sweep_dir / f"{RESULTS}{suffix}", writer)
     return table
 
 
@@ -559,7 +542,7 @@ def run_sweep(
             except Exception as exc:  # noqa: BLE001  - a crashed worker: record, go on
                 outcome = {"status": "failed", "error": f"worker died: {exc}"}
                 if run_status(sweep_dir / RUNS / spec.key) is None:
-                    _atomic_write(sweep_dir / RUNS / spec.key / "summary.json",
+                    atomic_write_text(sweep_dir / RUNS / spec.key / "summary.json",
                                   json.dumps({"status": "failed", "error": outcome["error"]}) + "\n")
             running.pop(spec.key, None)
             bar.finished(outcome["status"], running)
@@ -613,7 +596,7 @@ def _mark_interrupted(sweep_dir: Path, specs: list[RunSpec]) -> int:
             continue
         summary = read_summary(run_dir)
         if summary is None or summary.get("status") != "interrupted":
-            _atomic_write(run_dir / "summary.json", json.dumps({"status": "interrupted", "error": "Ctrl-C"}) + "\n")
+            atomic_write_text(run_dir / "summary.json", json.dumps({"status": "interrupted", "error": "Ctrl-C"}) + "\n")
         count += 1
     return count
 
@@ -723,9 +706,7 @@ def friction_optima(
 
 def write_optima(sweep_dir: Path, table: pd.DataFrame) -> None:
     optima = friction_optima(table)
-    tmp = sweep_dir / f".optima.{os.getpid()}.csv"
-    optima.to_csv(tmp, index=False)
-    os.replace(tmp, sweep_dir / "optima.csv")
+    atomic_write_with(sweep_dir / "optima.csv", lambda p: optima.to_csv(p, index=False))
 
 
 class _SweepProgress:
