@@ -63,7 +63,6 @@ the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 
@@ -73,6 +72,7 @@ from MDAnalysis.analysis.base import AnalysisBase
 
 from mrlammps.fileio import atomic_write_json
 from mrlammps.model import zeeman_energy_J
+from mrlammps.record import RunRecord, read_structure_summary
 from mrlammps.stress import (pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
                              sf_dipole_forces)
 
@@ -624,7 +624,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
     from mrlammps.scene import load_scene  # noqa: PLC0415
 
     run_dir = Path(run_dir)
-    summary = json.loads((run_dir / "summary.json").read_text())
+    summary = RunRecord.load(run_dir).summary
     scene = load_scene(run_dir / "scene.toml")
     contributions = summary.get("contributions", [])
     time_of = step_times_s(run_dir)
@@ -727,11 +727,7 @@ def analyze_and_record(run_dir) -> pd.DataFrame:
     ``mrlammps study`` do for each run)."""
     run_dir = Path(run_dir)
     frame = analyze_run(run_dir)
-    structure = json.loads((run_dir / "structure_summary.json").read_text())
-    summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text())
-    summary["structure"] = structure
-    atomic_write_json(summary_path, summary, default=float)
+    RunRecord.load(run_dir).attach_structure(read_structure_summary(run_dir))
     return frame
 
 

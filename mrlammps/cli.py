@@ -157,15 +157,14 @@ def _parse_time_s(text: str) -> float:
 
 
 def _run_summary(run_dir: Path) -> dict:
-    import json  # noqa: PLC0415
+    from mrlammps.record import RunRecord, RunRecordError  # noqa: PLC0415
 
-    path = run_dir / "summary.json"
-    if not path.is_file():
-        raise UsageError(f"{run_dir} is not a run directory (no summary.json)")
     try:
-        return json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path} is damaged ({exc}); rerun into this directory with --overwrite") from None
+        return RunRecord.load(run_dir).summary
+    except RunRecordError as exc:
+        if exc.reason == "missing":
+            raise UsageError(str(exc)) from None
+        raise UsageError(f"{exc}; rerun into this directory with --overwrite") from None
 
 
 def _failure_note(summary: dict, who: str) -> str | None:
@@ -179,6 +178,7 @@ def _failure_note(summary: dict, who: str) -> str | None:
 
 def cmd_analyze(args) -> int:
     from mrlammps.analysis import analyze_and_record  # noqa: PLC0415
+    from mrlammps.record import RunRecord  # noqa: PLC0415
 
     target = Path(args.run_dir)
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
@@ -192,7 +192,7 @@ def cmd_analyze(args) -> int:
         write_results(target)
         print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
         return 0
-    if not (target / "summary.json").exists():
+    if not RunRecord.exists(target):
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
         return 2
     summary = _run_summary(target)

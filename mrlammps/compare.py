@@ -3,7 +3,6 @@ time series and structure, and a frame-by-frame dump comparison for regression c
 
 from __future__ import annotations
 
-import json
 import math
 from pathlib import Path
 
@@ -11,18 +10,19 @@ import numpy as np
 import pandas as pd
 
 from mrlammps.dumps import iter_frames
+from mrlammps.record import RunRecord, read_structure_summary
 
 SIGNIFICANT_Z = 2.0  # |difference| > 2 standard errors of the difference
 
 
 def _summary(run_dir: Path) -> dict:
-    return json.loads((Path(run_dir) / "summary.json").read_text())
+    return RunRecord.load(run_dir).summary
 
 
 def _paired(run_a: Path, run_b: Path, name: str, sa: dict, sb: dict):
     """The difference's uncertainty from the difference series, for runs of the same seed
     (same initial configuration) with the same averaging window; None otherwise."""
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
     from mrlammps.statistics import paired_series_difference  # noqa: PLC0415
 
     seed_a, seed_b = sa.get("provenance", {}).get("seed"), sb.get("provenance", {}).get("seed")
@@ -71,10 +71,10 @@ def compare_structure(run_dirs: list[str | Path]) -> pd.DataFrame | None:
     """Steady-state structure descriptors side by side (runs analysed with `mrlammps analyze`)."""
     tables = []
     for k, d in enumerate(run_dirs):
-        path = Path(d) / "structure_summary.json"
-        if not path.exists():
+        structure = read_structure_summary(d)
+        if structure is None:
             return None
-        steady = json.loads(path.read_text())["steady_state"]
+        steady = structure["steady_state"]
         tables.append(pd.Series({n: v for n, v in steady.items() if isinstance(v, (int, float))}, name=f"run_{k}"))
     return pd.concat(tables, axis=1)
 

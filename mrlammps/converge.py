@@ -96,16 +96,14 @@ def _paired_noise(sweep_dir: Path | None, run, ref, obs: str) -> float | None:
     cancels. None when the series cannot be paired (no files, different windows)."""
     if sweep_dir is None or run is None or ref is None:
         return None
-    import json  # noqa: PLC0415
 
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import RunRecord, read_timeseries  # noqa: PLC0415
     from mrlammps.statistics import paired_series_difference  # noqa: PLC0415
     from mrlammps.sweep import RUNS  # noqa: PLC0415
 
     try:
         a_dir, b_dir = sweep_dir / RUNS / run["key"], sweep_dir / RUNS / ref["key"]
-        sa = json.loads((a_dir / "summary.json").read_text())
-        sb = json.loads((b_dir / "summary.json").read_text())
+        sa, sb = RunRecord.load(a_dir).summary, RunRecord.load(b_dir).summary
         if sa.get("averaging_window_s", [None])[0] != sb.get("averaging_window_s", [None])[0]:
             return None
         ta, tb = read_timeseries(a_dir), read_timeseries(b_dir)

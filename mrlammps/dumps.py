@@ -8,12 +8,13 @@ the per-atom pressure tensor times volume, symmetric, in LAMMPS's order xx yy zz
 
 from __future__ import annotations
 
-import json
 import warnings
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from mrlammps.record import RunRecord
 
 STRESS_COLUMNS = [f"c_atom_stress[{k}]" for k in range(1, 7)]
 COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
@@ -35,8 +36,7 @@ def open_dump(run_dir: str | Path):
     path = run_dir / "dump.lammpstrj"
     if not path.exists():
         raise FileNotFoundError(f"{path}: this run wrote no dump (run.dump_frames = 0?)")
-    summary_path = run_dir / "summary.json"
-    dt_s = json.loads(summary_path.read_text())["timestep"]["dt_s"] if summary_path.exists() else None
+    dt_s = RunRecord.load(run_dir).dt_s if RunRecord.exists(run_dir) else None
     with warnings.catch_warnings():
         # masses are guessed (1.0) and never used; every other warning still shows
         warnings.filterwarnings("ignore", message="Guessed all Masses", category=UserWarning)
@@ -63,7 +63,7 @@ def step_times_s(run_dir: str | Path):
     time is not step x dt: every dump frame falls on a sample, whose time the time series
     records, so this interpolates the run's (step, time_s) samples (exact on them)."""
     run_dir = Path(run_dir)
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
 
     try:
         ts = read_timeseries(run_dir)
@@ -72,7 +72,7 @@ def step_times_s(run_dir: str | Path):
         steps = times = np.zeros(0)
     if len(steps) >= 2:
         return lambda step: float(np.interp(float(step), steps, times))
-    dt_s = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+    dt_s = RunRecord.load(run_dir).dt_s
     return lambda step: float(step) * dt_s
 
 
@@ -80,9 +80,9 @@ def step_dt_s(run_dir: str | Path):
     """step -> the time step (s) of the step that ended there: the sample's `dt_s` column
     (the adaptive step changes dt between samples), else the run's fixed dt."""
     run_dir = Path(run_dir)
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
 
-    fixed = json.loads((run_dir / "summary.json").read_text())["timestep"]["dt_s"]
+    fixed = RunRecord.load(run_dir).dt_s
     try:
         ts = read_timeseries(run_dir)
         table = dict(zip(ts["step"].astype(int), ts["dt_s"].astype(float)))
@@ -97,8 +97,7 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     from MDAnalysis.lib.mdamath import box_volume  # noqa: PLC0415
 
     run_dir = Path(run_dir)
-    summary = json.loads((run_dir / "summary.json").read_text())
-    stress_pa = summary["units"]["stress_Pa"]
+    stress_pa = RunRecord.load(run_dir).units.stress_Pa
     time_of = step_times_s(run_dir)
     u = open_dump(run_dir)
     rows = []

@@ -18,6 +18,8 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from mrlammps.record import RunRecord, read_structure_summary
+
 # Scene fields: (short symbol for legends and captions, words for an axis, unit).
 FIELDS: dict[str, tuple[str, str, str]] = {
     "friction.mu": ("mu", "friction coefficient mu", ""),
@@ -261,16 +263,14 @@ def plot_timeseries(
     run_dirs: list[str | Path], out_png: str | Path, *, column: str = "tau_plate_total_Pa", labels: list[str] | None = None
 ) -> Path:
     """Overlaid stress time series of several runs; the averaging window is shaded."""
-    import json  # noqa: PLC0415
-
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
 
     fig, ax = subplots(figsize=(7, 4.2))
     for k, run_dir in enumerate(run_dirs):
         ts = read_timeseries(run_dir)
         name = labels[k] if labels else str(run_dir)
         ax.plot(ts["time_s"] * 1e3, ts[column], lw=1, label=name)
-        window = json.loads((Path(run_dir) / "summary.json").read_text()).get("averaging_window_s")
+        window = RunRecord.load(run_dir).averaging_window_s
         if window and k == 0:
             ax.axvspan(window[0] * 1e3, window[1] * 1e3, color="0.93", zorder=0, label="averaging window")
     ax.set_xlabel("time t (ms)")
@@ -281,7 +281,7 @@ def plot_timeseries(
 
 def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
     """One run's stress against time, split by contribution."""
-    from mrlammps.results import read_timeseries  # noqa: PLC0415
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
 
     ts = read_timeseries(run_dir)
     fig, ax = subplots(figsize=(7, 4.2))
@@ -296,11 +296,9 @@ def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") ->
 
 def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
     """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
-    import json  # noqa: PLC0415
-
     fig, ax = subplots(figsize=(6, 4.2))
     for k, run_dir in enumerate(run_dirs):
-        g = json.loads((Path(run_dir) / "structure_summary.json").read_text())["g_r"]
+        g = read_structure_summary(run_dir)["g_r"]
         last = [key for key in g if key != "r_d"][-1]
         ax.plot(g["r_d"], g[last], lw=1, label=f"{labels[k] if labels else run_dir} ({last})")
     ax.set_xlabel("r / d")

@@ -11,11 +11,11 @@ error) and the detected start of the steady state, reported beside the fixed win
 from __future__ import annotations
 
 import math
-from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from mrlammps.record import read_timeseries  # noqa: F401  (its old import path)
 from mrlammps.statistics import MIN_N_EFF, detect_steady_start, drift_test, steady_mean
 
 HEADLINE = "tau_plate_total_Pa"
@@ -82,14 +82,6 @@ def warnings_for(stats: dict[str, dict[str, Any]], names: list[str] | None = Non
                 f"WARNING: {name}: only {s['n_eff']:.1f} independent samples in the window (< {MIN_N_EFF:g}); "
                 "the error bar is itself uncertain (run longer)")
     return lines
-
-
-def read_timeseries(run_dir: str | Path) -> pd.DataFrame:
-    run_dir = Path(run_dir)
-    parquet = run_dir / "timeseries.parquet"
-    if parquet.exists():
-        return pd.read_parquet(parquet)
-    return pd.read_csv(run_dir / "timeseries.csv")
 
 
 def _flags(s: dict[str, Any]) -> str:

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import json
 import math
 import os
 import signal
@@ -26,11 +25,11 @@ from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_FILE, Deck, DeckError, build_deck,
                            check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
+from mrlammps.record import SUMMARY_FILE, RunRecord
 from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
 from mrlammps.fileio import atomic_write_text, dumps_toml
 
-SUMMARY_FILE = "summary.json"
 SCENE_FILE = "scene.toml"
 RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directory
 SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.sweep), kept when a directory is emptied
@@ -409,7 +408,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         },
     }
     if rank == 0:
-        atomic_write_text(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
+        RunRecord(run_dir, summary).save()
     return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
 
 

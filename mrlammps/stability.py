@@ -15,6 +15,7 @@ from typing import Any
 import pandas as pd
 
 from mrlammps.model import choose_timestep
+from mrlammps.record import RunRecord
 from mrlammps.scene import DEFAULT_SCENE, apply_overrides, read_scene_dict, scene_from_dict
 from mrlammps.sweep import Matrix, RUNS, collect, run_sweep
 
@@ -72,12 +73,11 @@ def run_stability(out_dir: str | Path, *, quick: bool = False, jobs: int | None 
 
 
 def stability_table(out_dir: Path, cases: list[str]) -> pd.DataFrame:
-    import json  # noqa: PLC0415
 
     table = collect(out_dir)
     rows = []
     for case, (_, run) in zip(cases, table.iterrows()):
-        summary = json.loads((out_dir / RUNS / run["key"] / "summary.json").read_text())
+        summary = RunRecord.load(out_dir / RUNS / run["key"]).summary
         ts_path = out_dir / RUNS / run["key"] / "timeseries.csv"
         series = pd.read_csv(ts_path) if ts_path.exists() else pd.DataFrame()
         finite = bool(series.select_dtypes("number").map(math.isfinite).all().all()) if len(series) else False

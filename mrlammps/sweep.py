@@ -42,6 +42,7 @@ from typing import Any, Callable
 import pandas as pd
 
 from mrlammps import PHYSICS_VERSION
+from mrlammps.record import RunRecord, RunRecordError
 from mrlammps.fileio import atomic_write_text, atomic_write_with, dumps_toml, toml_value
 from mrlammps.scene import DEFAULT_SCENE, SceneError, apply_overrides, read_scene_dict, scene_from_dict
 
@@ -173,19 +174,16 @@ def expand(matrix: Matrix) -> list[RunSpec]:
 def read_summary(run_dir: Path) -> dict[str, Any] | None:
     """A run's summary.json, or None if absent or unreadable (a truncated file after a crash
     or a full disk: a warning, and the run counts as pending, so a sweep redoes it)."""
-    path = Path(run_dir) / "summary.json"
+    path = RunRecord.summary_path(run_dir)
     try:
-        data = json.loads(path.read_text())
-    except FileNotFoundError:
+        return RunRecord.load(run_dir).summary
+    except RunRecordError as exc:
+        if exc.reason == "unreadable":
+            print(f"warning: {path} cannot be read ({exc.detail}); the run counts as pending and a sweep reruns it",
+                  file=sys.stderr)
+        elif exc.reason == "not-a-summary":
+            print(f"warning: {path} is not a run summary; the run counts as pending", file=sys.stderr)
         return None
-    except (ValueError, UnicodeDecodeError, OSError) as exc:
-        print(f"warning: {path} cannot be read ({exc}); the run counts as pending and a sweep reruns it",
-              file=sys.stderr)
-        return None
-    if not isinstance(data, dict):
-        print(f"warning: {path} is not a run summary; the run counts as pending", file=sys.stderr)
-        return None
-    return data
 
 
 def run_status(run_dir: Path) -> str | None:
@@ -228,7 +226,7 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
         except Exception as exc:  # a run that cannot even start is a failed run, not a dead sweep
             summary = {"status": "failed", "error": f"{type(exc).__name__}: {exc}",
                        "provenance": {"wall_s": time.perf_counter() - started}}
-            atomic_write_text(run_dir_p / "summary.json", json.dumps(summary, indent=2) + "\n")
+            RunRecord(run_dir_p, summary).save()
             return {"status": "failed", "reused": False, "error": summary["error"]}
 
 
@@ -271,7 +269,7 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     status = run_status(run_dir)
     if status is None:  # died before writing its summary
         error = f"mpirun exited {proc.returncode}: {proc.stderr.strip()[-2000:]}"
-        atomic_write_text(run_dir / "summary.json", json.dumps({"status": "failed", "error": error}) + "\n")
+        RunRecord.write_status(run_dir, "failed", error)
         return {"status": "failed", "reused": False, "error": error}
     return {"status": status, "reused": False, "error": (read_summary(run_dir) or {}).get("error")}
 
@@ -542,8 +540,7 @@ def run_sweep(
             except Exception as exc:  # noqa: BLE001  - a crashed worker: record, go on
                 outcome = {"status": "failed", "error": f"worker died: {exc}"}
                 if run_status(sweep_dir / RUNS / spec.key) is None:
-                    atomic_write_text(sweep_dir / RUNS / spec.key / "summary.json",
-                                  json.dumps({"status": "failed", "error": outcome["error"]}) + "\n")
+                    RunRecord.write_status(sweep_dir / RUNS / spec.key, "failed", outcome["error"])
             running.pop(spec.key, None)
             bar.finished(outcome["status"], running)
             table = write_results(sweep_dir)
@@ -596,7 +593,7 @@ def _mark_interrupted(sweep_dir: Path, specs: list[RunSpec]) -> int:
             continue
         summary = read_summary(run_dir)
         if summary is None or summary.get("status") != "interrupted":
-            atomic_write_text(run_dir / "summary.json", json.dumps({"status": "interrupted", "error": "Ctrl-C"}) + "\n")
+            RunRecord.write_status(run_dir, "interrupted", "Ctrl-C")
         count += 1
     return count
 
