@@ -176,7 +176,9 @@ def resistance_torque_stiffness(scene: Scene) -> float:
     k_t a^2 / 2 with the contact radius a << d, is far softer and bounds nothing.)"""
     f, m = scene.friction, scene.material
     d = m.diameter_m
-    kt = MINDLIN_RATIO * hertz_kn_Pa(m)
+    # MINDLIN_RATIO * hertz_kn_Pa(m), written out in the order that sets the time steps of
+    # existing scenes to the last bit
+    kt = (2 / 7) * (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
     ratios = ([f.rolling_stiffness_ratio] if f.rolling_mu > 0 else []) + (
         [f.twisting_stiffness_ratio] if f.twisting == "sds" else []
     )
