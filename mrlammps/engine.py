@@ -23,7 +23,7 @@ import numpy as np
 from mrlammps import stress
 from mrlammps.deck import Deck, DeckError
 from mrlammps.lammps_loader import lammps_module, new_instance
-from mrlammps.model import zeeman_energy_J
+from mrlammps.physics import SampleFrame, read_contacts  # noqa: F401  (read_contacts: its old import path)
 from mrlammps.stepping import TimeStepper
 
 TIMESERIES_FILE = "timeseries.csv"
@@ -85,17 +85,9 @@ class ParallelUnsupported(DeckError):
 
 
 def parallel_limitations(deck: Deck) -> list[str]:
-    """What in ``deck`` cannot run on several MPI ranks (empty: all of it can)."""
-    scene, out = deck.scene, []
-    if any(p["name"] == "mr/contact" for p in deck.context["pairs"]):
-        out.append("pair mr/contact (kinetics.normal_force_cap or friction.spring = 'per-step') keeps its "
-                   "contact history per process")
-    if scene.field.mutual_induction:
-        out.append("field.mutual_induction = true is solved in Python on one process")
-    if not deck.context.get("contacts_compute"):
-        out.append("without the package plugin the contact diagnostics come from compute pair/local, "
-                   "which sees one rank's contacts only")
-    return out
+    """What in ``deck`` cannot run on several MPI ranks (empty: all of it can): the reasons
+    of its physics contributions (mrlammps.physics), in deck order."""
+    return [reason for c in deck.physics for reason in c.one_rank_reasons()]
 
 
 # Spheres per MPI rank below which a second rank does not pay (bench/README.md: N = 2000 on
@@ -146,18 +138,6 @@ def check_parallel(deck: Deck, nranks: int) -> None:
         )
 
 
-def read_contacts(lmp) -> np.ndarray:
-    """Rows of the deck's `compute contacts` (dist dx dy dz p1 p2 p3: overlapping pairs,
-    dx = x_i - x_j, p = tangential force on i), reduced units: compute mr/contacts (plugin)
-    or pair/local. Local data: this rank's contacts only (complete on one rank)."""
-    mod = lammps_module()
-    nrows = lmp.extract_compute("contacts", mod.LMP_STYLE_LOCAL, mod.LMP_SIZE_ROWS)
-    if not nrows:
-        return np.zeros((0, 7))
-    arr = lmp.numpy.extract_compute("contacts", mod.LMP_STYLE_LOCAL, mod.LMP_TYPE_ARRAY)
-    return np.array(arr, dtype=float).reshape(-1, 7)
-
-
 class Sampler:
     """Reads one sample of every diagnostic from a live LAMMPS instance (reduced units in,
     SI out)."""
@@ -171,7 +151,8 @@ class Sampler:
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
 
-    def _vector(self, lmp, cid: str, n: int) -> np.ndarray:
+    def vector(self, lmp, cid: str, n: int) -> np.ndarray:
+        """The first ``n`` entries of global compute ``cid``'s vector."""
         v = lmp.numpy.extract_compute(cid, self.GLOBAL, self.VECTOR)
         return np.array(v[:n], dtype=float)
 
@@ -181,49 +162,19 @@ class Sampler:
         raw = lmp.gather_atoms(name, 1, 3)
         return np.ctypeslib.as_array(raw).reshape(self.n, 3).copy()
 
-    def contacts(self, lmp, volume: float) -> tuple[np.ndarray, int, float]:
-        """(tangential contact virial W_t, number of contacts, largest overlap in d)."""
-        if self.deck.context.get("contacts_compute"):
-            v = self._vector(lmp, "contacts", 11)  # compute mr/contacts: summed over all ranks
-            return v[:9].reshape(3, 3) / volume, int(round(v[9])), float(v[10])
-        rows = read_contacts(lmp)  # compute pair/local: one rank (checked before the run)
-        w_t = stress.pair_sum_tensor(rows[:, 1:4], rows[:, 4:7], volume)
-        return w_t, len(rows), float(np.max(1.0 - rows[:, 0])) if len(rows) else 0.0
-
     def sample(self, lmp, time_s: float | None = None, dt_s: float | None = None) -> dict[str, float]:
         """One row at the current step. ``time_s``: the simulated time (default step x the
-        deck's dt; the adaptive schedule passes its own); ``dt_s``: the last step's dt."""
+        deck's dt; the adaptive schedule passes its own); ``dt_s``: the last step's dt.
+        Each physics contribution reads its own virial (mrlammps.physics); the contacts first."""
         scene, dv = self.deck.scene, self.dv
         dt_s = self.deck.timestep.dt_s if dt_s is None else dt_s
         boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
         lx, ly, lz = (boxhi[k] - boxlo[k] for k in range(3))
-        volume = lx * ly * lz
         step = int(lmp.get_thermo("step"))
-        tensors: dict[str, np.ndarray] = {}
+        frame = SampleFrame(np.asarray(boxlo), lx, ly, lz, xy, xz, yz, step, dt_s)
+        readings = {id(c): c.read(self, lmp, frame) for c in sorted(self.deck.physics, key=lambda c: not c.read_first)}
+        tensors = {label: t for c in self.deck.physics for label, t in readings[id(c)].tensors.items()}
         contributions = self.deck.contributions
-        w_t, n_contacts, max_overlap = self.contacts(lmp, volume)
-        if "magnetic" in contributions:
-            if scene.dipole.style == "point":
-                tensors["magnetic"] = self._vector(lmp, "mag_virial", 9).reshape(3, 3) / volume
-            else:
-                x = self.gather(lmp, "x")  # all atoms, on every rank
-                mu = self.gather(lmp, "mu")
-                # Forces of the last step saw the tilt before fix deform's end-of-step update.
-                # (At step 0 the forces come from setup, with the current tilt.)
-                gdot_dt = self.gdot_red * dt_s / dv.time_unit  # tilt strain of the last step
-                xz_forces = xz - gdot_dt * lz if (self.deck.context["shear"] and step > 0) else xz
-                tensors["magnetic"] = stress.native_dipole_tensor(
-                    scene.dipole.style, x - np.asarray(boxlo), mu, (lx, ly, lz, xy, xz_forces, yz),
-                    scene.dipole.cutoff_d, volume,
-                )
-        if "vdw" in contributions:
-            tensors["vdw"] = stress.tensor_from_lammps6(self._vector(lmp, "pres_vdw", 6))
-        contact6 = self._vector(lmp, "pres_contact", 6)
-        # contact_split takes per-contact rows; the rows e_a, W_t[a, :] * V sum to W_t exactly
-        w_n, w_t = stress.contact_split(contact6, np.eye(3), w_t * volume, volume)
-        tensors["normal"] = w_n
-        if "tangential" in contributions:
-            tensors["tangential"] = w_t
 
         to_pa = dv.stress_unit
         time_s = step * self.deck.timestep.dt_s if time_s is None else time_s
@@ -243,12 +194,8 @@ class Sampler:
         w_total = sum(tensors[c] for c in contributions)
         for a, axis in enumerate("xyz"):
             row[f"W_{axis}{axis}_total_Pa"] = w_total[a, a] * to_pa
-        if "magnetic" in contributions:
-            pair_energy = lmp.numpy.extract_compute("mag_energy", self.GLOBAL, self.SCALAR)
-            zeeman = zeeman_energy_J(dv.moment, scene.field.H_kA_per_m)
-            row["magnetic_energy_per_particle_J"] = zeeman + float(pair_energy) * dv.energy_unit / self.n
-        row["contact_number"] = 2.0 * n_contacts / self.n
-        row["max_overlap_d"] = max_overlap
+        for c in self.deck.physics:  # magnetic energy, then contact number and largest overlap
+            row.update(readings[id(c)].columns)
         return row
 
 

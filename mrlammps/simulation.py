@@ -25,6 +25,7 @@ from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_FILE, Deck, DeckError, build_deck,
                            check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
+from mrlammps.physics import Contacts, Dipoles, VanDerWaals
 from mrlammps.record import SUMMARY_FILE, RunRecord
 from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
@@ -414,29 +415,9 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:
     notes = [plugin_note]
-    if "vdw" in deck.contributions:
-        notes.append(
-            f"van der Waals evaluated at max(r, {scene.run.vdw_min_separation_d} d) and cut off at "
-            f"{scene.run.vdw_cutoff_d} d"
-        )
-    if "magnetic" in deck.contributions:
-        notes.append(
-            f"dipoles: style {scene.dipole.style!r}, cut-off {scene.dipole.cutoff_d} d, multibody correction "
-            + ("on" if scene.field.multibody_correction else "off")
-            + "; the magnetic energy excludes c_m"
-        )
-    if scene.friction.spring == "per-step" and scene.friction.mu > 0:
-        notes.append(
-            f"friction.spring = 'per-step' (the paper's literal reading): F_t = -k_t v_t dt, clipped at "
-            f"mu |F_n|, acts on each step's increment only, so below the Coulomb clip the tangential force "
-            f"is proportional to the time step (dt = {deck.timestep.dt_s:.3g} s here): results depend on dt"
-        )
-    if scene.kinetics.normal_force_cap is not None:
-        notes.append(
-            f"kinetics.normal_force_cap = {scene.kinetics.normal_force_cap:g}: |F_n| <= c_cap * 2 F0 c_m(d, 0) "
-            "(pair mr/contact); the Coulomb limit uses the capped |F_n|, the Mindlin stiffness k_t = 2/7 k_n a "
-            "is not capped"
-        )
+    # each contribution's notes (mrlammps.physics), in the order the summary has always had
+    for kind in (VanDerWaals, Dipoles, Contacts):
+        notes += [n for c in deck.physics if isinstance(c, kind) for n in c.notes(deck)]
     if scene.run.timestep_s != "auto" and deck.timestep.dt_s > deck.timestep.bound_s:
         notes.append(
             f"WARNING: run.timestep_s = {deck.timestep.dt_s:.3g} s exceeds the stability bound "

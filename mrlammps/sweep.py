@@ -120,7 +120,7 @@ def load_matrix(path: str | Path) -> Matrix:
 
 def engine_fingerprint() -> str:
     """Hash of everything besides the scene that decides a run's result."""
-    from mrlammps.deck import template_dir  # noqa: PLC0415
+    from mrlammps.rendering import template_dir  # noqa: PLC0415
     from mrlammps.plugin import SOURCES_DIR  # noqa: PLC0415
 
     h = hashlib.sha256(f"physics {PHYSICS_VERSION}".encode())
