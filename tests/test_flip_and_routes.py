@@ -130,11 +130,11 @@ def test_multiple_time_stepping_does_not_depend_on_the_dump_cadence(mts_runs):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "found while writing the test above (issue #13): a deck with a dump has compute stress/atom, which "
-    "LAMMPS also schedules on every thermo step (Modify::addstep_compute), so pair mr/dipole sees a per-atom "
-    "virial request at each sample and re-evaluates there, while the deck without a dump reports the virial "
-    "and energy of the last evaluation (the forces applied). The trajectory is the same; the magnetic "
-    "samples between two evaluations differ (~2 % here)"))
+    "found while writing the test above (issue #13): a deck with a dump defines compute stress/atom, and "
+    "that compute alone (checked: defined without any dump) makes LAMMPS request per-atom virials on the "
+    "thermo steps, so pair mr/dipole re-evaluates at each sample, while the deck without a dump reports the "
+    "virial and energy of the last evaluation (the forces applied). The trajectory is the same; the "
+    "magnetic samples between two evaluations differ (~2 % here)"))
 def test_magnetic_samples_do_not_depend_on_having_a_dump(mts_runs):
     for column in ("tau_plate_magnetic_Pa", "magnetic_energy_per_particle_J"):
         scale = np.abs(mts_runs[0][column]).max()
