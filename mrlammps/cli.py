@@ -15,7 +15,7 @@ from pathlib import Path
 from mrlammps import __version__
 from mrlammps.deck import DeckError, build_deck
 from mrlammps.scene import SceneError, load_scene
-from mrlammps.sweep import MatrixError, SweepInterrupted
+from mrlammps.studies.sweep import MatrixError, SweepInterrupted
 
 
 class UsageError(ValueError):
@@ -100,7 +100,7 @@ def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
     import signal  # noqa: PLC0415
     import subprocess  # noqa: PLC0415
 
-    from mrlammps.sweep import mpirun_path  # noqa: PLC0415
+    from mrlammps.studies.sweep import mpirun_path  # noqa: PLC0415
 
     cmd = [str(mpirun_path()), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run"]
     cmd += [args.scene] if args.scene else []
@@ -177,12 +177,12 @@ def _failure_note(summary: dict, who: str) -> str | None:
 
 
 def cmd_analyze(args) -> int:
-    from mrlammps.analysis import analyze_and_record  # noqa: PLC0415
+    from mrlammps.analyses.structure import analyze_and_record  # noqa: PLC0415
     from mrlammps.record import RunRecord  # noqa: PLC0415
 
     target = Path(args.run_dir)
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
-        from mrlammps.sweep import RUNS, run_status, write_results  # noqa: PLC0415
+        from mrlammps.studies.sweep import RUNS, run_status, write_results  # noqa: PLC0415
 
         done = 0
         for run_dir in sorted((target / RUNS).iterdir()):
@@ -234,7 +234,7 @@ def _run_with_dump(run_dir: Path) -> str | None:
 
 
 def cmd_snapshot(args) -> int:
-    from mrlammps.snapshots import SnapshotError, snapshot  # noqa: PLC0415
+    from mrlammps.analyses.snapshots import SnapshotError, snapshot  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     problem = _run_with_dump(run_dir)
@@ -254,7 +254,7 @@ def cmd_snapshot(args) -> int:
 
 
 def cmd_movie(args) -> int:
-    from mrlammps.snapshots import SnapshotError, movie  # noqa: PLC0415
+    from mrlammps.analyses.snapshots import SnapshotError, movie  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     problem = _run_with_dump(run_dir)
@@ -274,7 +274,7 @@ def cmd_movie(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from mrlammps.sweep import run_sweep  # noqa: PLC0415
+    from mrlammps.studies.sweep import run_sweep  # noqa: PLC0415
 
     table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, scheduler=args.scheduler,
                       retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet,
@@ -326,7 +326,7 @@ def _results_warnings(table) -> list[str]:
 
 
 def cmd_results(args) -> int:
-    from mrlammps.sweep import MANIFEST, collect  # noqa: PLC0415
+    from mrlammps.studies.sweep import MANIFEST, collect  # noqa: PLC0415
 
     if not (Path(args.sweep_dir) / MANIFEST).is_file():
         raise UsageError(f"{args.sweep_dir} is not a sweep directory (no {MANIFEST}); give the -o of a sweep")
@@ -342,8 +342,8 @@ def cmd_results(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from mrlammps.plots import fixed_conditions, plot_sweep, plot_timeseries  # noqa: PLC0415
-    from mrlammps.sweep import RUNS, collect  # noqa: PLC0415
+    from mrlammps.analyses.plots import fixed_conditions, plot_sweep, plot_timeseries  # noqa: PLC0415
+    from mrlammps.studies.sweep import RUNS, collect  # noqa: PLC0415
 
     sweep_dir = Path(args.sweep_dir)
     if args.timeseries:
@@ -371,8 +371,8 @@ def cmd_plot(args) -> int:
 def cmd_compare(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.compare import compare_dumps, compare_means, compare_structure  # noqa: PLC0415
-    from mrlammps.plots import plot_timeseries  # noqa: PLC0415
+    from mrlammps.studies.compare import compare_dumps, compare_means, compare_structure  # noqa: PLC0415
+    from mrlammps.analyses.plots import plot_timeseries  # noqa: PLC0415
 
     runs = [Path(r) for r in args.runs]
     summaries = [_run_summary(r) for r in runs]
@@ -394,7 +394,7 @@ def cmd_compare(args) -> int:
     plot_timeseries(runs, out, labels=[f"run_{k}" for k in range(len(runs))])
     print(f"\nwrote {out}")
     if structure is not None:
-        from mrlammps.plots import plot_rdfs  # noqa: PLC0415
+        from mrlammps.analyses.plots import plot_rdfs  # noqa: PLC0415
 
         gr_png = out.with_name(out.stem + "_gr.png")
         plot_rdfs(runs, gr_png, labels=[f"run_{k}" for k in range(len(runs))])
@@ -409,7 +409,7 @@ def cmd_compare(args) -> int:
 def cmd_converge(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.converge import run_convergence  # noqa: PLC0415
+    from mrlammps.studies.converge import run_convergence  # noqa: PLC0415
 
     result = run_convergence(args.scene, args.vary, args.output, overrides=args.overrides, jobs=args.jobs,
                              progress=not args.quiet)
@@ -427,7 +427,7 @@ def cmd_converge(args) -> int:
 def cmd_stability(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.stability import run_stability  # noqa: PLC0415
+    from mrlammps.studies.stability import run_stability  # noqa: PLC0415
 
     table = run_stability(args.output, quick=args.quick, jobs=args.jobs, progress=not args.quiet)
     with pd.option_context("display.width", 250, "display.max_colwidth", 120, "display.float_format", "{:.4g}".format):
@@ -438,7 +438,7 @@ def cmd_stability(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from mrlammps.report import is_matrix_file, run_study  # noqa: PLC0415
+    from mrlammps.studies.report import is_matrix_file, run_study  # noqa: PLC0415
 
     target, out = Path(args.matrix), Path(args.output)
     if target.is_dir():

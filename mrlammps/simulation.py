@@ -27,13 +27,13 @@ from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_F
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.physics import Contacts, Dipoles, VanDerWaals
 from mrlammps.record import SUMMARY_FILE, RunRecord
-from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
+from mrlammps.record.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
 from mrlammps.fileio import atomic_write_text, dumps_toml
 
 SCENE_FILE = "scene.toml"
 RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directory
-SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.sweep), kept when a directory is emptied
+SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.studies.sweep), kept when a directory is emptied
 # What a run leaves (besides its deck): any of these means the directory holds a run.
 RUN_MARKERS = (SUMMARY_FILE, TIMESERIES_FILE, "timeseries.parquet", LOG_FILE, DUMP_FILE)
 DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE)

@@ -1,0 +1,132 @@
+"""Reading a run's per-atom dumps with MDAnalysis (positions, forces, dipoles, stress/atom).
+
+The deck dumps unscaled x y z (MDAnalysis 2.11 mishandles scaled coordinates with a
+nonzero box origin and image unwrapping in tilted boxes; LAMMPS-NOTES.md) at %.12g, in
+reduced units (length d). Per-atom stress from `compute stress/atom NULL pair` is minus
+the per-atom pressure tensor times volume, symmetric, in LAMMPS's order xx yy zz xy xz yz.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mrlammps.record import RunRecord
+
+STRESS_COLUMNS = [f"c_atom_stress[{k}]" for k in range(1, 7)]
+COMPONENTS = ("xx", "yy", "zz", "xy", "xz", "yz")
+
+
+def open_dump(run_dir: str | Path):
+    """MDAnalysis Universe of the run's dump, extra per-atom columns in ``ts.data``.
+
+    Lengths are in the dump's reduced unit, the particle diameter d (positions, box,
+    ``atoms.radii``: 0.5 for the run's spheres). ``ts.time`` is in seconds, the frame's
+    simulated time from the run's time series (the adaptive step makes it no multiple of the
+    step); ``dt`` is set to the run's first MD time step in s from summary.json (``u.trajectory.units["time"] == "s"``; note that MDAnalysis's
+    ``totaltime`` assumes dt is the frame spacing and is not meaningful here). A dump without
+    a summary.json beside it gets dt = 1 and time unit "step" (ts.time = the step number).
+    MDAnalysis's warnings about guessed masses and a missing dt are caught here, locally."""
+    import MDAnalysis as mda  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    path = run_dir / "dump.lammpstrj"
+    if not path.exists():
+        raise FileNotFoundError(f"{path}: this run wrote no dump (run.dump_frames = 0?)")
+    dt_s = RunRecord.load(run_dir).dt_s if RunRecord.exists(run_dir) else None
+    with warnings.catch_warnings():
+        # masses are guessed (1.0) and never used; every other warning still shows
+        warnings.filterwarnings("ignore", message="Guessed all Masses", category=UserWarning)
+        u = mda.Universe(str(path), format="LAMMPSDUMP", additional_columns=True,
+                         dt=dt_s if dt_s is not None else 1.0)
+    u.trajectory.units["time"] = "s" if dt_s is not None else "step"
+    if dt_s is not None and ((run_dir / "timeseries.csv").exists() or (run_dir / "timeseries.parquet").exists()):
+        # The adaptive step makes time no multiple of the step: take each frame's time from
+        # the time series (every frame is a sample), as a transformation of each frame.
+        time_of = step_times_s(run_dir)
+
+        def _frame_time(ts):
+            ts.time = time_of(int(ts.data["step"]))
+            return ts
+
+        u.trajectory.add_transformations(_frame_time)
+    if "radius" in u.trajectory.ts.data:
+        u.add_TopologyAttr("radii", np.asarray(u.trajectory.ts.data["radius"], dtype=np.float64))
+    return u
+
+
+def step_times_s(run_dir: str | Path):
+    """step -> simulated time (s) of a run. With the adaptive time step (mrlammps.stepping)
+    time is not step x dt: every dump frame falls on a sample, whose time the time series
+    records, so this interpolates the run's (step, time_s) samples (exact on them)."""
+    run_dir = Path(run_dir)
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
+
+    try:
+        ts = read_timeseries(run_dir)
+        steps, times = ts["step"].to_numpy(dtype=float), ts["time_s"].to_numpy(dtype=float)
+    except (FileNotFoundError, KeyError, ValueError):
+        steps = times = np.zeros(0)
+    if len(steps) >= 2:
+        return lambda step: float(np.interp(float(step), steps, times))
+    dt_s = RunRecord.load(run_dir).dt_s
+    return lambda step: float(step) * dt_s
+
+
+def step_dt_s(run_dir: str | Path):
+    """step -> the time step (s) of the step that ended there: the sample's `dt_s` column
+    (the adaptive step changes dt between samples), else the run's fixed dt."""
+    run_dir = Path(run_dir)
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
+
+    fixed = RunRecord.load(run_dir).dt_s
+    try:
+        ts = read_timeseries(run_dir)
+        table = dict(zip(ts["step"].astype(int), ts["dt_s"].astype(float)))
+    except (FileNotFoundError, KeyError, ValueError):
+        table = {}
+    return lambda step: table.get(int(step), fixed)
+
+
+def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
+    """Per frame: -(sum over atoms of stress/atom) / V, in Pa, i.e. the symmetric pair
+    virial W (xx yy zz xy xz yz; xy/xz/yz as LAMMPS tallies them: sum dx Fy, dx Fz, dy Fz)."""
+    from MDAnalysis.lib.mdamath import box_volume  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    stress_pa = RunRecord.load(run_dir).units.stress_Pa
+    time_of = step_times_s(run_dir)
+    u = open_dump(run_dir)
+    rows = []
+    for ts in u.trajectory:
+        volume = box_volume(ts.dimensions)
+        sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]
+        row = {"step": int(ts.data["step"]), "time_s": time_of(int(ts.data["step"]))}
+        row.update({f"W_{c}_Pa": -s / volume * stress_pa for c, s in zip(COMPONENTS, sums)})
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def iter_frames(path: str | Path):
+    """Frames of a LAMMPS text dump at full precision: (step, box_lines, columns, float64
+    array sorted by atom id). MDAnalysis keeps positions in float32, too coarse to tell
+    identical runs from nearly identical ones."""
+    with open(path) as fh:
+        while True:
+            line = fh.readline()
+            if not line:
+                return
+            if not line.startswith("ITEM: TIMESTEP"):
+                continue
+            step = int(fh.readline())
+            fh.readline()  # ITEM: NUMBER OF ATOMS
+            n = int(fh.readline())
+            box = [fh.readline() for _ in range(4)]
+            columns = fh.readline().split()[2:]
+            data = np.loadtxt(fh, max_rows=n, ndmin=2)
+            if "id" in columns:
+                data = data[np.argsort(data[:, columns.index("id")])]
+            yield step, box, columns, data

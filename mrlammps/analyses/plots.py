@@ -1,0 +1,307 @@
+"""Figures where people look rather than read (matplotlib, PNG, headless).
+
+A sweep figure never merges runs that differ in a field it was not told to average: every
+varying field other than x (and the averaged ones, the seeds by default) makes its own
+curve, or its own panel when a ``group`` field is chosen for the curves. Axis labels are
+words with units (``label``), and a caption under the axes states the fixed conditions,
+what was averaged and what the error bars mean.
+"""
+
+from __future__ import annotations
+
+import textwrap
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from mrlammps.record import RunRecord, read_structure_summary
+
+# Scene fields: (short symbol for legends and captions, words for an axis, unit).
+FIELDS: dict[str, tuple[str, str, str]] = {
+    "friction.mu": ("mu", "friction coefficient mu", ""),
+    "friction.spring": ("spring", "tangential spring", ""),
+    "field.H_kA_per_m": ("H", "magnetic field strength H", "kA/m"),
+    "field.magnetization": ("law", "magnetization law", ""),
+    "field.multibody_correction": ("multibody", "multibody correction", ""),
+    "shear.rate_per_s": ("rate", "shear rate", "1/s"),
+    "system.volume_fraction": ("phi", "volume fraction phi", ""),
+    "system.n_particles": ("N", "number of particles N", ""),
+    "system.seed": ("seed", "random seed", ""),
+    "run.time_s": ("t_run", "simulated time", "s"),
+    "kinetics.rotation": ("rotation", "rotation", ""),
+    "dipole.style": ("dipole", "dipole interaction", ""),
+    "dipole.every_steps": ("dipole every", "dipole force every", "steps"),
+    "material.preset": ("material", "material", ""),
+    "material.diameter_m": ("d", "particle diameter d", "m"),
+    "material.youngs_modulus_Pa": ("E", "Young's modulus E", "Pa"),
+    "material.hamaker_J": ("A_H", "Hamaker constant", "J"),
+    "fluid.viscosity_Pa_s": ("eta", "carrier viscosity eta", "Pa s"),
+}
+# The conditions every caption states when they are fixed (in this order).
+CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "shear.rate_per_s", "field.H_kA_per_m",
+                  "field.magnetization", "friction.mu", "friction.spring", "kinetics.rotation", "dipole.style",
+                  "field.multibody_correction", "material.preset", "run.time_s")
+# Results columns; tau_<kind>_<part>_Pa and the unit suffixes are handled in ``label``.
+COLUMNS: dict[str, str] = {
+    "contact_number": "contact number z (contacts per sphere)",
+    "wall_s": "wall time (s)",
+    "steps_per_s": "speed (steps/s)",
+    "structure_contact_number": "contact number z from the dumps (contacts per sphere)",
+    "structure_mean_dip_deg": "mean dip angle of the clusters (deg)",
+    "structure_thickness_d": "chain thickness (d)",
+}
+STRESS_KINDS = {"plate": "plate shear stress tau_plate", "paper": "shear stress by the paper's eq. 13, tau_paper",
+                "xz": "shear stress tau_xz"}
+UNIT_SUFFIXES = (("_kA_per_m", "kA/m"), ("_per_s", "1/s"), ("_Pa_s", "Pa s"), ("_Pa", "Pa"), ("_J", "J"),
+                 ("_deg", "deg"), ("_ms", "ms"), ("_s", "s"), ("_m", "m"), ("_d", "d"))
+
+
+def _with_unit(words: str, unit: str) -> str:
+    return f"{words} ({unit})" if unit else words
+
+
+def label(name: str) -> str:
+    """Words with units for a scene field or a results column, e.g. friction.mu ->
+    'friction coefficient mu', tau_plate_total_Pa -> 'plate shear stress tau_plate (Pa)'."""
+    if name in FIELDS:
+        _, words, unit = FIELDS[name]
+        return _with_unit(words, unit)
+    if name in COLUMNS:
+        return COLUMNS[name]
+    sem = name.endswith("_sem")
+    base = name.removesuffix("_sem")
+    parts = base.split("_")
+    if len(parts) >= 4 and parts[0] == "tau" and parts[1] in STRESS_KINDS and base.endswith("_Pa"):
+        part = "_".join(parts[2:-1])
+        words = STRESS_KINDS[parts[1]] + ("" if part == "total" else f", {part.replace('_', ' ')} part")
+        out = _with_unit(words, "Pa")
+    else:
+        out = base
+        for suffix, unit in UNIT_SUFFIXES:
+            if base.endswith(suffix) and len(base) > len(suffix):
+                out = _with_unit(base.removesuffix(suffix).replace("_", " "), unit)
+                break
+        else:
+            out = base.replace("_", " ") if "." not in base else base
+    return f"standard error of {out}" if sem else out
+
+
+def _fmt(v: Any) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, (int, float, np.integer, np.floating)):
+        return f"{v:g}"
+    return str(v)
+
+
+def condition(name: str, value: Any) -> str:
+    """'H = 34 kA/m', 'law = saturated': one field and its value, short."""
+    short, _, unit = FIELDS.get(name, (name, name, ""))
+    return f"{short} = {_fmt(value)}" + (f" {unit}" if unit else "")
+
+
+def _flatten(data: dict, prefix: str = "") -> dict[str, Any]:
+    out = {}
+    for k, v in data.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v
+    return out
+
+
+def fixed_conditions(run_dirs: list[str | Path]) -> dict[str, Any]:
+    """Scene fields (dotted) with the same value in every run's resolved scene.toml."""
+    flat = []
+    for d in run_dirs:
+        path = Path(d) / "scene.toml"
+        if path.exists():
+            flat.append(_flatten(tomllib.loads(path.read_text())))
+    if not flat:
+        return {}
+    return {k: v for k, v in flat[0].items() if all(f.get(k) == v for f in flat[1:])}
+
+
+def subplots(*args, figsize=None, dpi=None, layout=None, **kwargs):
+    """``plt.subplots`` without pyplot: a Figure of its own, outside pyplot's global figure
+    registry, and no backend chosen here (that is the caller's; ``savefig`` writes PNG files
+    with Agg whatever the backend). Returns (figure, axes) as ``plt.subplots`` does."""
+    from matplotlib.figure import Figure  # noqa: PLC0415
+
+    fig = Figure(figsize=figsize, dpi=dpi, layout=layout)
+    return fig, fig.subplots(*args, **kwargs)
+
+
+def save_figure(fig, out_png: str | Path, caption_lines: int = 0) -> Path:
+    """Lay out ``fig`` (room for ``caption_lines`` of caption under the axes) and write it."""
+    # leave room under the axes for a caption of this many lines (fig.text at the bottom)
+    bottom = min(0.45, (caption_lines * 11 + 8) / (fig.get_figheight() * 72)) if caption_lines else 0.0
+    fig.tight_layout(rect=(0, bottom, 1, 1))
+    out_png = Path(out_png)
+    fig.savefig(out_png, dpi=120)
+    return out_png
+
+
+@dataclass
+class SweepFigure:
+    """A sweep figure and what it shows: one entry of ``curves`` per drawn curve (its
+    panel title and legend label), the fields averaged, and the caption printed under it."""
+
+    figure: Any
+    curves: list[tuple[str, str]] = field(default_factory=list)
+    averaged: dict[str, int] = field(default_factory=dict)
+    fixed: dict[str, Any] = field(default_factory=dict)
+    error_bar: str = ""
+    caption: str = ""
+    caption_lines: int = 0  # as wrapped on the figure
+
+
+def _combo_label(fields: list[str], values) -> str:
+    return ", ".join(condition(f, v) for f, v in zip(fields, values))
+
+
+def sweep_figure(
+    table: pd.DataFrame, x: str, *, y: str = "tau_plate_total_Pa", group: str | None = None,
+    average: tuple[str, ...] | list[str] = ("system.seed",), fixed: dict[str, Any] | None = None,
+) -> SweepFigure:
+    """y against x. Runs are averaged over the ``average`` fields only; every other field that
+    varies between the completed runs makes its own curve (or, with ``group``, one curve per
+    value of ``group`` and one panel per combination of the rest). ``fixed``: conditions
+    shared by every run (``fixed_conditions``); the table's constant dotted columns are used too."""
+    average = [a for a in average if a != x]
+    for col in [x, y] + ([group] if group else []) + [a for a in average if a != "system.seed"]:
+        if col not in table.columns:
+            raise ValueError(f"no column {col!r} in the results; have: {', '.join(map(str, table.columns))}")
+    if group in average or group == x:
+        raise ValueError(f"--group {group} is also the x axis or an averaged field")
+    done = table[table["status"] == "completed"]
+    if done.empty:
+        raise ValueError("no completed runs to plot")
+    fields = [c for c in done.columns if "." in c]
+    varying = [c for c in fields if done[c].astype(str).nunique() > 1]
+    split = [c for c in varying if c != x and c not in average]
+    averaged = {a: int(done[a].astype(str).nunique()) for a in average if a in varying}
+    curve_fields = [group] if group else split
+    panel_fields = [c for c in split if c not in curve_fields]
+    conditions = dict(fixed or {})
+    conditions.update({c: done[c].iloc[0] for c in fields if c not in varying})
+    shown = {k: conditions[k] for k in CAPTION_FIELDS if k in conditions and k != x and k not in varying}
+
+    panels = list(done.groupby(panel_fields, sort=True, dropna=False)) if panel_fields else [((), done)]
+    ncols = min(3, len(panels))
+    nrows = -(-len(panels) // ncols)
+    fig, axs = subplots(nrows, ncols, figsize=(5.2 * ncols, 3.8 * nrows + 0.4), squeeze=False, sharey=True)
+    has_sem = f"{y}_sem" in done.columns
+    out = SweepFigure(fig, averaged=averaged, fixed=shown)
+    kinds = set()
+    for ax, (pkey, pdata) in zip(axs.flat, panels):
+        pkey = pkey if isinstance(pkey, tuple) else (pkey,)
+        title = _combo_label(panel_fields, pkey)
+        curves = list(pdata.groupby(curve_fields, sort=True, dropna=False)) if curve_fields else [((), pdata)]
+        for ckey, cdata in curves:
+            ckey = ckey if isinstance(ckey, tuple) else (ckey,)
+            rows = []
+            for xv, g in cdata.groupby(x, sort=True, dropna=False):
+                vals = g[y].to_numpy(dtype=float)
+                if len(vals) > 1:  # spread between the averaged runs (seeds)
+                    err, kind = float(np.std(vals, ddof=1) / np.sqrt(len(vals))), "between"
+                elif has_sem:
+                    err, kind = float(g[f"{y}_sem"].iloc[0]), "within"
+                else:
+                    err, kind = np.nan, "none"
+                kinds.add((kind, len(vals)))
+                rows.append((xv, float(vals.mean()), err))
+            xs, ms, es = zip(*rows)
+            lab = _combo_label(curve_fields, ckey)
+            ax.errorbar(xs, ms, yerr=es, marker="o", capsize=3, label=lab or None)
+            out.curves.append((title, lab))
+        ax.axhline(0, color="0.8", lw=0.8)
+        ax.set_xlabel(label(x))
+        if title:
+            ax.set_title(title, fontsize=9)
+        if curve_fields:
+            ax.legend(fontsize=8)
+    for ax in axs.flat[len(panels):]:
+        ax.set_visible(False)
+    for ax in axs[:, 0]:
+        ax.set_ylabel(label(y))
+    if any(k == "between" for k, _ in kinds):
+        ns = sorted({n for k, n in kinds if k == "between"})
+        out.error_bar = (f"error bars: standard error of the mean between the {'/'.join(map(str, ns))} runs "
+                         f"averaged per point")
+        if any(k == "within" for k, _ in kinds):
+            out.error_bar += "; single runs: standard error within the run (integrated autocorrelation time)"
+    elif any(k == "within" for k, _ in kinds):
+        out.error_bar = "error bars: standard error within each run (integrated autocorrelation time; one run per point)"
+    else:
+        out.error_bar = "no error bars (one run per point, no standard error for this column)"
+    avg_text = ("averaged over " + ", ".join(f"{FIELDS.get(a, (a,))[0]}s ({n} values)" if a == "system.seed"
+                                             else f"{a} ({n} values)" for a, n in averaged.items())
+                if averaged else "nothing averaged (one run per point)")
+    lines = ["fixed: " + (", ".join(condition(k, v) for k, v in shown.items()) or "-"), avg_text + "; " + out.error_bar]
+    wrapped = [w for line in lines for w in textwrap.wrap(line, width=int(95 * ncols ** 0.8))]
+    out.caption = "\n".join(lines)
+    fig.text(0.01, 0.01, "\n".join(wrapped), fontsize=8, va="bottom", ha="left")
+    out.caption_lines = len(wrapped)
+    return out
+
+
+def plot_sweep(
+    table: pd.DataFrame, x: str, out_png: str | Path, *, group: str | None = None, y: str = "tau_plate_total_Pa",
+    average: tuple[str, ...] | list[str] = ("system.seed",), fixed: dict[str, Any] | None = None,
+) -> Path:
+    """``sweep_figure`` saved as a PNG."""
+    sf = sweep_figure(table, x, y=y, group=group, average=average, fixed=fixed)
+    return save_figure(sf.figure, out_png, caption_lines=sf.caption_lines)
+
+
+def plot_timeseries(
+    run_dirs: list[str | Path], out_png: str | Path, *, column: str = "tau_plate_total_Pa", labels: list[str] | None = None
+) -> Path:
+    """Overlaid stress time series of several runs; the averaging window is shaded."""
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
+
+    fig, ax = subplots(figsize=(7, 4.2))
+    for k, run_dir in enumerate(run_dirs):
+        ts = read_timeseries(run_dir)
+        name = labels[k] if labels else str(run_dir)
+        ax.plot(ts["time_s"] * 1e3, ts[column], lw=1, label=name)
+        window = RunRecord.load(run_dir).averaging_window_s
+        if window and k == 0:
+            ax.axvspan(window[0] * 1e3, window[1] * 1e3, color="0.93", zorder=0, label="averaging window")
+    ax.set_xlabel("time t (ms)")
+    ax.set_ylabel(label(column))
+    ax.legend(fontsize=8)
+    return save_figure(fig, out_png)
+
+
+def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
+    """One run's stress against time, split by contribution."""
+    from mrlammps.record import read_timeseries  # noqa: PLC0415
+
+    ts = read_timeseries(run_dir)
+    fig, ax = subplots(figsize=(7, 4.2))
+    for col in [c for c in ts.columns if c.startswith(f"tau_{kind}_")]:
+        name = col.removeprefix(f"tau_{kind}_").removesuffix("_Pa")
+        ax.plot(ts["time_s"] * 1e3, ts[col], lw=2 if name == "total" else 1, label=name)
+    ax.set_xlabel("t (ms)")
+    ax.set_ylabel(label(f"tau_{kind}_total_Pa").replace(" (Pa)", ", split by contribution (Pa)"))
+    ax.legend(fontsize=8)
+    return save_figure(fig, out_png)
+
+
+def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
+    """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
+    fig, ax = subplots(figsize=(6, 4.2))
+    for k, run_dir in enumerate(run_dirs):
+        g = read_structure_summary(run_dir)["g_r"]
+        last = [key for key in g if key != "r_d"][-1]
+        ax.plot(g["r_d"], g[last], lw=1, label=f"{labels[k] if labels else run_dir} ({last})")
+    ax.set_xlabel("r / d")
+    ax.set_ylabel("g(r)")
+    ax.legend(fontsize=8)
+    return save_figure(fig, out_png)

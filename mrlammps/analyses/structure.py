@@ -1,0 +1,761 @@
+"""Microstructure of a run's dump: g(r), contact network, cluster shapes, dip angles and the
+magnetic energy recomputed from a frame (docs/model.md, "Stress").
+
+Everything works on an MDAnalysis Universe (``mrlammps.analyses.dumps.open_dump``) in reduced units
+(length = particle diameter d = 1) in the triclinic LAMMPS box sheared in xz. Pair vectors
+are minimum-imaged in that box, which is exactly the Lees-Edwards image convention (the
+box vector c = (xz, yz, lz) carries the sliding offset), so a cluster that crosses the
+periodic or the sliding boundary is one cluster.
+
+Public API
+----------
+- ``RDF(atomgroup, r_max=4, nbins=160, cone_deg=30)``: g(r), g_parallel (pairs within
+  cone_deg of the field axis z), g_perp (within cone_deg of the xy plane).
+- ``ContactNetwork(atomgroup, tol=0.05)``: contacts r < 1 + tol, contact numbers,
+  clusters, cluster shapes/classes, dip angles, thickness (per frame in ``results``).
+- ``MagneticEnergy(atomgroup, cutoff=4, zeeman=0, moments=None)``: point-dipole energy per
+  particle (reduced units) from mux muy muz.
+- array functions: ``frame_clusters(positions, dims, tol)`` (all of the above for one frame),
+  ``frame_summary``, ``cluster_table``, ``size_distribution``, ``rdf_counts``, ``rdf_norm``,
+  ``cone_fractions``, ``contact_clusters``, ``unwrap_clusters``, ``cluster_shapes``,
+  ``classify_shapes``, ``dip_angles``, ``dipole_energy_per_particle``.
+Periodic clusters. Unwrapping a cluster along a breadth-first spanning tree of its
+contact graph, every bond off the tree closes a cycle; its image shift n (integer units of
+the box vectors a, b, c of the tilted box, so cycles through the sliding boundary count
+right) is u_i - u_j - dr_ij = n @ (a, b, c). The rank of the lattice these shifts span is
+the cluster's periodic dimensionality (``periodic_dim``; the rank-determination idea of
+``ase.geometry.dimensionality``, checked against ASE's implementation in the tests):
+0 finite, 1 a column spanning the box in one direction, 2 a sheet, 3 a network.
+``percolating`` = periodic_dim > 0. Neighbour searches use one minimum image per pair, so
+r_max and the energy cut-off must not exceed half the box's smallest perpendicular width
+(``RDF`` raises; ``analyze_run`` skips g(r) then).
+- ``analyze_run(run_dir)`` -> DataFrame; writes structure.parquet, structure_summary.json,
+  structure.png. ``snapshot(run_dir, frame=-1, out_png=None)`` -> PNG path.
+- ``write_lammps_dump(path, frames)``: a minimal LAMMPS text dump (tests, benchmark).
+
+Cluster classes. l1 >= l2 >= l3 are the eigenvalues of the gyration tensor (d^2, positions
+unwrapped along the bond tree). The cross-section of a cluster has two variances c1 >= c2:
+(l2, l3) for a finite cluster; for a column those of its positions projected on the plane
+normal to its period. A variance c is a width w = sqrt(12 c + 1) in spheres (exactly n for
+a row of n touching spheres; 3 hexagonally packed rows give 2.65).
+- "single": one particle;
+- "network": spans the box in three directions (periodic_dim 3);
+- "plate": a sheet (periodic_dim 2), or a finite cluster or column whose cross-section is
+  flat: w1 > PLATE_ASPECT * w2 (2) and w1 >= PLATE_MIN_WIDTH (2.5, i.e. at least 3 rows),
+  however long it is (a 3 x 9 ribbon is a plate, a 2 x 9 one a thick chain);
+- "chain" / "thick_chain": a column, or a finite elongated cluster (l1 > ELONGATED * l2,
+  ELONGATED = 4, i.e. length/width > 2), that is not flat: "chain" if sqrt(c1) < THIN_D
+  (0.35 d: one particle thick; a straight single file has c1 = 0, two chains side by side
+  sqrt(c1) = 0.5), otherwise "thick_chain";
+- "compact": everything else (a 3-particle triangle, a 2 x 2 square, a blob).
+Thickness: chains and thick chains 1 + 2 sqrt(c1 + c2) (the envelope diameter; exact for
+particles on a ring of radius a around the axis: 1 + 2a; a single file gives 1, a
+7-particle hexagonal bundle 2.85 against its true envelope 3); plates across their plane,
+1 + 2 sqrt(c2) (a sheet: along its normal; 1 for a monolayer, 2 for a square bilayer); others
+1 + 2 sqrt(l2 + l3). Particles per cross-section n_cross = n / sqrt(12 l1 + 1) (exactly 1
+for a straight chain of touching spheres, 7 for stacked 7-particle hexagons); for a column
+n / |period|.
+Dip angle: long axis e1 (the period of a column; the steepest in-plane direction of a sheet;
+else the eigenvector of l1) oriented with e1_z >= 0, dip_deg =
+atan2(e1_x, e1_z) in degrees (signed, projected on the xz plane; positive when the top of
+the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the 3D angle.
+"""
+
+from __future__ import annotations
+
+import warnings
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+from MDAnalysis.analysis.base import AnalysisBase
+
+from mrlammps.fileio import atomic_write_json
+from mrlammps.model import zeeman_energy_J
+from mrlammps.record import RunRecord, read_structure_summary
+from mrlammps.stress import (pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
+                             sf_dipole_forces)
+
+CLASSES = ("single", "chain", "thick_chain", "plate", "compact", "network")
+ELONGATED = 4.0
+THIN_D = 0.35
+PLATE_ASPECT = 2.0  # the wider transverse extent exceeds the narrower one by more than this ...
+PLATE_MIN_WIDTH = 2.5  # ... and is at least this many spheres (w = sqrt(12 l + 1): 3 rows -> 2.65..3)
+CONTACT_TOL = 0.05
+DIP_BINS = np.linspace(-90.0, 90.0, 37)
+CLASS_COLORS = {"single": "0.7", "chain": "tab:blue", "thick_chain": "tab:red",
+                "plate": "tab:green", "compact": "tab:orange", "network": "tab:purple"}
+
+
+# ---------------------------------------------------------------------------- geometry
+def _min_image(vectors: np.ndarray, dims: np.ndarray) -> np.ndarray:
+    from MDAnalysis.lib.distances import minimize_vectors  # noqa: PLC0415
+
+    if len(vectors) == 0:
+        return np.zeros((0, 3))
+    return minimize_vectors(np.ascontiguousarray(vectors, dtype=np.float64), dims)
+
+
+def box_volume(dims) -> float:
+    from MDAnalysis.lib.mdamath import box_volume as _bv  # noqa: PLC0415
+
+    return float(_bv(np.asarray(dims, dtype=np.float64)))
+
+
+def max_rdf_range(dims) -> float:
+    """Half the smallest perpendicular width of the (triclinic) box: beyond it one minimum
+    image per pair no longer covers every neighbour."""
+    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+
+    a, b, c = triclinic_vectors(np.asarray(dims, dtype=np.float64))
+    vol = abs(np.dot(a, np.cross(b, c)))
+    widths = [vol / np.linalg.norm(np.cross(b, c)), vol / np.linalg.norm(np.cross(c, a)),
+              vol / np.linalg.norm(np.cross(a, b))]
+    return 0.5 * min(widths)
+
+
+# ---------------------------------------------------------------------------- g(r)
+def rdf_counts(dr: np.ndarray, edges: np.ndarray, cone_deg: float = 30.0):
+    """Histograms of pair distances: all pairs, pairs within cone_deg of z, pairs within
+    cone_deg of the xy plane."""
+    r = np.linalg.norm(dr, axis=1)
+    cos_z = np.abs(dr[:, 2]) / np.where(r > 0, r, 1.0)
+    par = cos_z >= np.cos(np.radians(cone_deg))
+    perp = cos_z <= np.sin(np.radians(cone_deg))
+    return (np.histogram(r, edges)[0], np.histogram(r[par], edges)[0], np.histogram(r[perp], edges)[0])
+
+
+def rdf_norm(n: int, volume: float, edges: np.ndarray) -> np.ndarray:
+    """Ideal-gas pair count per shell: N(N-1)/2 / V * shell volume."""
+    shell = 4.0 / 3.0 * np.pi * (edges[1:] ** 3 - edges[:-1] ** 3)
+    return 0.5 * n * (n - 1) / volume * shell
+
+
+def cone_fractions(cone_deg: float) -> tuple[float, float]:
+    """Solid-angle fractions: both cones of half-angle cone_deg around +-z (1 - cos),
+    and the band within cone_deg of the xy plane (sin)."""
+    t = np.radians(cone_deg)
+    return 1.0 - np.cos(t), np.sin(t)
+
+
+class RDF(AnalysisBase):
+    """Frame-averaged g(r) (r in d) and its anisotropic parts.
+
+    results: bins (shell centres), edges, rdf, rdf_parallel, rdf_perp, count (all pairs per
+    shell, summed over frames), per_frame (list of g(r) per frame if keep_frames)."""
+
+    def __init__(self, atomgroup, r_max: float = 4.0, nbins: int = 160, cone_deg: float = 30.0,
+                 keep_frames: bool = False, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.r_max, self.nbins, self.cone_deg, self.keep_frames = r_max, nbins, cone_deg, keep_frames
+
+    def _prepare(self):
+        self.edges = np.linspace(0.0, self.r_max, self.nbins + 1)
+        self._counts = np.zeros((3, self.nbins))
+        self._norm = np.zeros(self.nbins)
+        self._frames = []
+
+    def _single_frame(self):
+        dims = self._ts.dimensions
+        if self.r_max > max_rdf_range(dims) + 1e-9:
+            raise ValueError(f"r_max {self.r_max} exceeds half the box width {max_rdf_range(dims):.3g}")
+        _, dr = pairs_within(self._ag.positions, dims, self.r_max)
+        counts = np.array(rdf_counts(dr, self.edges, self.cone_deg), dtype=float)
+        norm = rdf_norm(len(self._ag), box_volume(dims), self.edges)
+        self._counts += counts
+        self._norm += norm
+        if self.keep_frames:
+            self._frames.append(counts[0] / norm)
+
+    def _conclude(self):
+        f_par, f_perp = cone_fractions(self.cone_deg)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self.results.rdf = self._counts[0] / self._norm
+            self.results.rdf_parallel = self._counts[1] / (self._norm * f_par)
+            self.results.rdf_perp = self._counts[2] / (self._norm * f_perp)
+        self.results.edges = self.edges
+        self.results.bins = 0.5 * (self.edges[1:] + self.edges[:-1])
+        self.results.count = self._counts[0]
+        self.results.per_frame = self._frames
+
+
+# ---------------------------------------------------------------------------- clusters
+def contact_clusters(n: int, pairs: np.ndarray):
+    """(contact number per particle, cluster label per particle, cluster sizes) of the
+    graph whose edges are ``pairs``."""
+    from scipy.sparse import coo_matrix  # noqa: PLC0415
+    from scipy.sparse.csgraph import connected_components  # noqa: PLC0415
+
+    pairs = np.asarray(pairs, dtype=np.int64).reshape(-1, 2)
+    degree = np.bincount(pairs.ravel(), minlength=n)
+    graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n)).tocsr()
+    _, labels = connected_components(graph, directed=False)
+    sizes = np.bincount(labels)
+    return degree, labels, sizes
+
+
+def unwrap_clusters(positions: np.ndarray, dims, pairs: np.ndarray, labels: np.ndarray) -> np.ndarray:
+    """Positions made contiguous per cluster: walk a spanning tree of each cluster (breadth
+    first from its lowest-index particle) adding minimum-image bond vectors."""
+    from scipy.sparse import coo_matrix  # noqa: PLC0415
+    from scipy.sparse.csgraph import breadth_first_order  # noqa: PLC0415
+
+    pos = np.asarray(positions, dtype=np.float64)
+    n = len(pos)
+    if len(pairs) == 0:
+        return pos.copy()
+    # a virtual node n joined to one root per cluster makes the forest a single tree
+    _, roots = np.unique(labels, return_index=True)
+    rows = np.concatenate([pairs[:, 0], np.full(len(roots), n)])
+    cols = np.concatenate([pairs[:, 1], roots])
+    graph = coo_matrix((np.ones(len(rows)), (rows, cols)), shape=(n + 1, n + 1)).tocsr()
+    _, pred = breadth_first_order(graph, n, directed=False, return_predecessors=True)
+    parent = pred[:n].copy()
+    is_root = parent == n
+    parent[is_root] = np.flatnonzero(is_root)
+    offset = _min_image(pos - pos[parent], dims)
+    offset[is_root] = 0.0
+    # pointer jumping: offset becomes the vector from the root to each particle
+    while True:
+        grand = parent[parent]
+        if np.array_equal(grand, parent):
+            break
+        offset = offset + offset[parent]
+        parent = grand
+    return pos[parent] + offset
+
+
+def cluster_shapes(unwrapped: np.ndarray, labels: np.ndarray, sizes: np.ndarray) -> dict:
+    """Per cluster: size, centre, sorted eigenvalues l1 >= l2 >= l3 (d^2), principal axis."""
+    k = len(sizes)
+    w = sizes.astype(float)
+    centre = np.stack([np.bincount(labels, unwrapped[:, a], minlength=k) for a in range(3)], 1) / w[:, None]
+    d = unwrapped - centre[labels]
+    gyr = np.empty((k, 3, 3))
+    for a in range(3):
+        for b in range(a, 3):
+            s = np.bincount(labels, d[:, a] * d[:, b], minlength=k) / w
+            gyr[:, a, b] = gyr[:, b, a] = s
+    evals, evecs = np.linalg.eigh(gyr)  # ascending
+    evals = np.clip(evals[:, ::-1], 0.0, None)
+    axis = evecs[:, :, 2]
+    axis = axis * np.where(axis[:, 2] < 0, -1.0, 1.0)[:, None]
+    return {"size": sizes, "centre": centre, "l": evals, "axis": axis}
+
+
+def box_matrix(dims) -> np.ndarray:
+    """Rows a, b, c: the box vectors of the (triclinic, sheared) box, c = (xz, yz, lz)."""
+    from MDAnalysis.lib.mdamath import triclinic_vectors  # noqa: PLC0415
+
+    return np.asarray(triclinic_vectors(np.asarray(dims, dtype=np.float64)), dtype=np.float64)
+
+
+def image_shifts(unwrapped: np.ndarray, contacts: np.ndarray, dr: np.ndarray, dims) -> np.ndarray:
+    """Integer box-vector shift of every contact after unwrapping along the spanning tree:
+    n with u_i - u_j - dr_ij = n @ (a, b, c). Tree bonds have n = 0; a bond with n != 0
+    closes a cycle through a periodic image, and n is that cycle's image shift."""
+    if len(contacts) == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    gap = unwrapped[contacts[:, 0]] - unwrapped[contacts[:, 1]] - dr
+    return np.rint(gap @ np.linalg.inv(box_matrix(dims))).astype(np.int64)
+
+
+def periodic_lattice(shifts: np.ndarray, contact_cluster: np.ndarray, n_clusters: int, dims) -> dict:
+    """Periodic dimensionality of each cluster: the rank of the lattice spanned by the image
+    shifts of its cycles (0 finite, 1 column, 2 sheet, 3 network; the rank determination of
+    ase.geometry.dimensionality, here on the contact graph). Also, in Cartesian d: the
+    primitive period of a column (``period``) and the unit normal of a sheet (``normal``)."""
+    h = box_matrix(dims)
+    dim = np.zeros(n_clusters, dtype=np.int64)
+    period = np.full((n_clusters, 3), np.nan)
+    normal = np.full((n_clusters, 3), np.nan)
+    wraps = np.any(shifts != 0, axis=1)
+    for k in np.unique(contact_cluster[wraps]):
+        n = np.unique(shifts[wraps & (contact_cluster == k)], axis=0)
+        rank = int(np.linalg.matrix_rank(n.astype(np.float64)))
+        dim[k] = rank
+        if rank == 1:
+            # every shift is an integer multiple m p of one primitive integer vector p; the
+            # lattice is generated by gcd(m) p
+            p = n[0] // np.gcd.reduce(np.abs(n[0]))
+            m = (n @ p) // int(p @ p)
+            period[k] = int(np.gcd.reduce(np.abs(m))) * p @ h
+        elif rank == 2:
+            normal[k] = np.linalg.svd(n @ h)[2][2]
+    return {"periodic_dim": dim, "period": period, "normal": normal}
+
+
+def _gyration(d: np.ndarray) -> np.ndarray:
+    """Eigenvalues (descending) of the gyration tensor of the displacements d (rows)."""
+    return np.clip(np.linalg.eigvalsh(d.T @ d / len(d))[::-1], 0.0, None)
+
+
+def cross_section(unwrapped: np.ndarray, labels: np.ndarray, shapes: dict, lattice: dict) -> np.ndarray:
+    """Per cluster the two variances (c1 >= c2, d^2) of its cross-section: finite clusters
+    (l2, l3) about the long axis; columns the gyration of the positions projected on the
+    plane normal to the period (unwrapping shifts along the period do not change it);
+    sheets (nan, variance along the normal), so c2 is the variance across the sheet."""
+    l = shapes["l"]
+    cross = l[:, 1:3].copy()
+    d = unwrapped - shapes["centre"][labels]
+    for k in np.flatnonzero(lattice["periodic_dim"] == 1):
+        t = lattice["period"][k] / np.linalg.norm(lattice["period"][k])
+        dk = d[labels == k]
+        cross[k] = _gyration(dk - np.outer(dk @ t, t))[:2]
+    for k in np.flatnonzero(lattice["periodic_dim"] == 2):
+        cross[k] = (np.nan, float(np.var(d[labels == k] @ lattice["normal"][k])))
+    return cross
+
+
+def classify_shapes(sizes: np.ndarray, l: np.ndarray, periodic_dim: np.ndarray | None = None,
+                    cross: np.ndarray | None = None) -> np.ndarray:
+    """Class name per cluster from sizes, gyration eigenvalues l (k x 3, descending), periodic
+    dimensionality and cross-section variances (``cross_section``; default (l2, l3), i.e.
+    finite clusters). Thresholds: module docstring."""
+    sizes = np.asarray(sizes)
+    pdim = np.zeros(len(sizes), dtype=np.int64) if periodic_dim is None else np.asarray(periodic_dim)
+    cross = l[:, 1:3] if cross is None else np.asarray(cross)
+    with np.errstate(invalid="ignore"):
+        w1, w2 = np.sqrt(12.0 * cross[:, 0] + 1.0), np.sqrt(12.0 * cross[:, 1] + 1.0)
+        flat = (w1 >= PLATE_MIN_WIDTH) & (w1 > PLATE_ASPECT * w2)
+        thin = np.sqrt(cross[:, 0]) < THIN_D
+    finite, column = pdim == 0, pdim == 1
+    elongated = finite & (l[:, 0] > ELONGATED * l[:, 1])
+    out = np.full(len(sizes), "compact", dtype=object)
+    out[(elongated | column) & thin] = "chain"
+    out[(elongated | column) & ~thin] = "thick_chain"
+    out[(finite | column) & flat] = "plate"  # the cross-section decides, however long
+    out[pdim == 2] = "plate"  # a sheet
+    out[pdim == 3] = "network"
+    out[sizes == 1] = "single"
+    return out
+
+
+def dip_angles(axis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(signed dip in the xz plane, 3D tilt from z), degrees, of principal axes with e_z >= 0."""
+    dip = np.degrees(np.arctan2(axis[:, 0], axis[:, 2]))
+    tilt = np.degrees(np.arccos(np.clip(axis[:, 2], -1.0, 1.0)))
+    return dip, tilt
+
+
+def frame_clusters(positions: np.ndarray, dims, tol: float = CONTACT_TOL,
+                   pairs: np.ndarray | None = None, dr: np.ndarray | None = None) -> dict:
+    """Contact network and cluster shapes of one frame. ``pairs``/``dr`` (any cutoff
+    >= 1 + tol) may be passed to avoid a second neighbour search."""
+    pos = np.asarray(positions, dtype=np.float64)
+    if pairs is None:
+        pairs, dr = pairs_within(pos, dims, 1.0 + tol)
+    r = np.linalg.norm(dr, axis=1)
+    contacts = pairs[r < 1.0 + tol]
+    degree, labels, sizes = contact_clusters(len(pos), contacts)
+    unwrapped = unwrap_clusters(pos, dims, contacts, labels)
+    shapes = cluster_shapes(unwrapped, labels, sizes)
+    shifts = image_shifts(unwrapped, contacts, dr[r < 1.0 + tol], dims)
+    lattice = periodic_lattice(shifts, labels[contacts[:, 0]] if len(contacts) else np.zeros(0, int),
+                               len(sizes), dims)
+    pdim = lattice["periodic_dim"]
+    cross = cross_section(unwrapped, labels, shapes, lattice)
+    classes = classify_shapes(sizes, shapes["l"], pdim, cross)
+    # Long axis for the dip angle: the period of a column; for a sheet its steepest in-plane
+    # direction (the field axis z projected on the sheet); else the gyration axis.
+    axis = shapes["axis"].copy()
+    col = pdim == 1
+    axis[col] = lattice["period"][col] / np.linalg.norm(lattice["period"][col], axis=1)[:, None]
+    for k in np.flatnonzero(pdim == 2):
+        e = np.array([0.0, 0.0, 1.0]) - lattice["normal"][k][2] * lattice["normal"][k]
+        if np.linalg.norm(e) > 1e-6:
+            axis[k] = e / np.linalg.norm(e)
+    axis *= np.where(axis[:, 2] < 0, -1.0, 1.0)[:, None]
+    dip, tilt = dip_angles(axis)
+    l = shapes["l"]
+    # thickness: envelope of the cross-section; plates (finite or sheet) across their plane
+    thickness = 1.0 + 2.0 * np.sqrt(l[:, 1] + l[:, 2])
+    tube = np.isin(classes, ("chain", "thick_chain"))
+    thickness[tube] = 1.0 + 2.0 * np.sqrt(cross[tube, 0] + cross[tube, 1])
+    plate = classes == "plate"
+    thickness[plate] = 1.0 + 2.0 * np.sqrt(cross[plate, 1])
+    n_cross = sizes / np.sqrt(12.0 * l[:, 0] + 1.0)
+    n_cross[col] = sizes[col] / np.linalg.norm(lattice["period"][col], axis=1)
+    shapes.update({
+        "axis": axis,
+        "percolating": pdim > 0,
+        "periodic_dim": pdim,
+        "class": classes,
+        "dip_deg": dip,
+        "tilt_deg": tilt,
+        "thickness_d": thickness,
+        "n_cross": n_cross,
+    })
+    return {"contacts": contacts, "contact_number": degree, "labels": labels, "unwrapped": unwrapped,
+            "clusters": shapes}
+
+
+def cluster_table(fc: dict) -> pd.DataFrame:
+    """One row per cluster of a ``frame_clusters`` result."""
+    c = fc["clusters"]
+    return pd.DataFrame({
+        "size": c["size"], "class": c["class"], "l1": c["l"][:, 0], "l2": c["l"][:, 1],
+        "l3": c["l"][:, 2], "dip_deg": c["dip_deg"], "tilt_deg": c["tilt_deg"],
+        "thickness_d": c["thickness_d"], "n_cross": c["n_cross"], "percolating": c["percolating"],
+        "periodic_dim": c["periodic_dim"],
+    })
+
+
+def frame_summary(fc: dict) -> dict:
+    """Scalar per-frame descriptors of a ``frame_clusters`` result."""
+    c = fc["clusters"]
+    sizes, classes = c["size"], c["class"]
+    n = int(sizes.sum())
+    row = {
+        "contact_number": float(fc["contact_number"].mean()) if n else 0.0,
+        "n_clusters": int(len(sizes)),
+        "mean_cluster_size": float(sizes.mean()),
+        "weight_mean_cluster_size": float((sizes**2).sum() / n),
+        "largest_cluster": int(sizes.max()),
+    }
+    for name in CLASSES:
+        row[f"frac_{name}"] = float(sizes[classes == name].sum() / n)
+    row["frac_percolating"] = float(sizes[c["percolating"]].sum() / n)
+    multi = sizes > 1
+    chains = np.isin(classes, ("chain", "thick_chain"))
+    row["mean_dip_deg"] = float(c["dip_deg"][multi].mean()) if multi.any() else np.nan
+    row["weighted_dip_deg"] = float(np.average(c["dip_deg"][multi], weights=sizes[multi])) if multi.any() else np.nan
+    row["mean_abs_dip_deg"] = float(np.abs(c["dip_deg"][multi]).mean()) if multi.any() else np.nan
+    row["mean_tilt_deg"] = float(c["tilt_deg"][multi].mean()) if multi.any() else np.nan
+    row["thickness_d"] = (float(np.average(c["thickness_d"][chains], weights=sizes[chains]))
+                          if chains.any() else np.nan)
+    row["n_cross"] = float(np.average(c["n_cross"][chains], weights=sizes[chains])) if chains.any() else np.nan
+    plates = classes == "plate"
+    row["plate_thickness_d"] = (float(np.average(c["thickness_d"][plates], weights=sizes[plates]))
+                                if plates.any() else np.nan)
+    return row
+
+
+class ContactNetwork(AnalysisBase):
+    """Contacts r < 1 + tol, clusters and their shapes, per frame.
+
+    results: contact_number (mean per frame), frames (list of per-frame dicts from
+    ``frame_summary``), summary (DataFrame of them), clusters (list of per-frame cluster
+    DataFrames: size, class, l1 l2 l3, dip_deg, tilt_deg, thickness_d, n_cross), labels
+    (list of cluster labels per particle), dip_histogram (counts, edges over all frames)."""
+
+    def __init__(self, atomgroup, tol: float = CONTACT_TOL, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.tol = tol
+
+    def _prepare(self):
+        self._rows, self._tables, self._labels, self._cn = [], [], [], []
+
+    def _single_frame(self):
+        fc = frame_clusters(self._ag.positions, self._ts.dimensions, self.tol)
+        self._rows.append(frame_summary(fc))
+        self._tables.append(cluster_table(fc))
+        self._labels.append(fc["labels"])
+        self._cn.append(fc["contact_number"])
+
+    def _conclude(self):
+        self.results.frames = self._rows
+        self.results.summary = pd.DataFrame(self._rows)
+        self.results.clusters = self._tables
+        self.results.labels = self._labels
+        self.results.contact_numbers = self._cn
+        self.results.contact_number = np.array([r["contact_number"] for r in self._rows])
+        dips = np.concatenate([t["dip_deg"][t["size"] > 1].to_numpy() for t in self._tables]) if self._tables else []
+        self.results.dip_histogram = np.histogram(dips, bins=DIP_BINS)
+        self.results.size_distribution = size_distribution([t["size"].to_numpy() for t in self._tables])
+
+
+def size_distribution(sizes_per_frame) -> pd.DataFrame:
+    """Cluster-size distribution over frames: size s, mean number of clusters of size s per
+    frame, and the fraction of particles in clusters of size s."""
+    allsizes = np.concatenate(list(sizes_per_frame)) if len(sizes_per_frame) else np.zeros(0, int)
+    if len(allsizes) == 0:
+        return pd.DataFrame({"size": [], "clusters_per_frame": [], "particle_fraction": []})
+    s, counts = np.unique(allsizes, return_counts=True)
+    return pd.DataFrame({"size": s, "clusters_per_frame": counts / len(sizes_per_frame),
+                         "particle_fraction": s * counts / allsizes.sum()})
+
+
+# ---------------------------------------------------------------------------- energy
+def dipole_energy_per_particle(positions: np.ndarray, moments: np.ndarray, dims, cutoff: float = 4.0,
+                               zeeman: float = 0.0, pairs=None, dr=None) -> float:
+    """Point-dipole energy per particle, reduced units: sum_{i<j, r<cutoff}
+    (mi.mj - 3 (mi.n)(mj.n)) / r^3 / N + zeeman (the Zeeman energy per particle, reduced).
+    Multiply by force_N * length_m for joules."""
+    pos = np.asarray(positions, dtype=np.float64)
+    m = np.asarray(moments, dtype=np.float64)
+    if pairs is None:
+        pairs, dr = pairs_within(pos, dims, cutoff)
+    keep = np.einsum("pa,pa->p", dr, dr) < cutoff**2
+    pairs, dr = pairs[keep], dr[keep]
+    e = point_dipole_energy(dr, m[pairs[:, 0]], m[pairs[:, 1]]).sum() if len(pairs) else 0.0
+    return float(e) / len(pos) + zeeman
+
+
+def frame_moments(ts) -> np.ndarray:
+    return np.stack([np.asarray(ts.data[k], dtype=np.float64) for k in ("mux", "muy", "muz")], axis=1)
+
+
+class MagneticEnergy(AnalysisBase):
+    """Point-dipole energy per particle (reduced) per frame; moments from the dump's
+    mux muy muz unless given (N x 3). results.energy_per_particle."""
+
+    def __init__(self, atomgroup, cutoff: float = 4.0, zeeman: float = 0.0, moments=None, **kwargs):
+        super().__init__(atomgroup.universe.trajectory, **kwargs)
+        self._ag = atomgroup
+        self.cutoff, self.zeeman, self.moments = cutoff, zeeman, moments
+
+    def _prepare(self):
+        self._e = []
+
+    def _single_frame(self):
+        m = frame_moments(self._ts)[self._ag.indices] if self.moments is None else self.moments
+        self._e.append(dipole_energy_per_particle(self._ag.positions, m, self._ts.dimensions,
+                                                  self.cutoff, self.zeeman))
+
+    def _conclude(self):
+        self.results.energy_per_particle = np.array(self._e)
+
+
+# ---------------------------------------------------------------------------- plate stress per atom
+def dump_box(box_lines) -> tuple[np.ndarray, tuple[float, ...]]:
+    """(lower corner, (lx, ly, lz, xy, xz, yz)) from the four BOX BOUNDS lines of a LAMMPS
+    text dump (``mrlammps.analyses.dumps.iter_frames``)."""
+    rows = [[float(v) for v in line.split()] for line in box_lines[1:4]]
+    xy, xz, yz = (rows[0][2], rows[1][2], rows[2][2]) if "xy" in box_lines[0] else (0.0, 0.0, 0.0)
+    xlo = rows[0][0] - min(0.0, xy, xz, xy + xz)
+    xhi = rows[0][1] - max(0.0, xy, xz, xy + xz)
+    ylo, yhi = rows[1][0] - min(0.0, yz), rows[1][1] - max(0.0, yz)
+    zlo, zhi = rows[2][0], rows[2][1]
+    return np.array([xlo, ylo, zlo]), (xhi - xlo, yhi - ylo, zhi - zlo, xy, xz, yz)
+
+
+def magnetic_asymmetry_per_atom(positions: np.ndarray, moments: np.ndarray, box: tuple, style: str,
+                                cutoff: float, multibody: bool) -> np.ndarray:
+    """Per atom, half the sum over its dipole pairs of dz F_x - dx F_z (reduced units; dr =
+    x_i - x_j, F the force on i): the part of the magnetic W_zx that stress/atom, which holds
+    dx F_z, misses. Forces of the deck's dipole style recomputed from positions (relative to
+    the box's lower corner) and moments: ``point`` (pair mr/dipole, with c_m(r, theta) for
+    r <= 1.5 d when ``multibody``), ``cut`` (point dipoles), ``sf`` (lj/sf/dipole/sf).
+    ``box`` (lx, ly, lz, xy, xz, yz) must carry the tilt the forces saw (LAMMPS-NOTES: the
+    dumped tilt less one step's increment under shear)."""
+    from mrlammps.model import multibody_correction  # noqa: PLC0415
+
+    pairs, dr = pairs_in_box(positions, box, cutoff)
+    mi, mj = moments[pairs[:, 0]], moments[pairs[:, 1]]
+    if style == "sf":
+        force = sf_dipole_forces(dr, mi, mj, cutoff)
+    else:
+        cm = None
+        if style == "point" and multibody:
+            r = np.linalg.norm(dr, axis=1)
+            cm = multibody_correction(r, np.degrees(np.arccos(np.clip(np.abs(dr[:, 2]) / r, 0.0, 1.0))))
+        force = point_dipole_forces(dr, mi, mj, cm)
+    asym = 0.5 * (dr[:, 2] * force[:, 0] - dr[:, 0] * force[:, 2])
+    out = np.zeros(len(positions))
+    np.add.at(out, pairs[:, 0], asym)
+    np.add.at(out, pairs[:, 1], asym)
+    return out
+
+
+def plate_stress_per_atom(columns: list[str], data: np.ndarray, box_lines, step: int, scene,
+                          contributions: list[str], strain_per_step: float) -> np.ndarray | None:
+    """Per atom, its share of V tau_plate = -V W_zx (reduced units; sum over atoms / V is the
+    run's tau_plate_total), from one full-precision dump frame (``dumps.iter_frames``).
+    stress/atom gives -V W_xz per atom (dx F_z); the central contributions (van der Waals,
+    normal contact) have dz F_x = dx F_z pair by pair, so only the non-central ones need
+    their dz F_x - dx F_z: the magnetic one recomputed from positions and moments, the
+    tangential contact one from the dumped per-atom contact virial (c_contacts[3], [7]).
+    None when the dump lacks what is needed."""
+    if "c_atom_stress[5]" not in columns:
+        return None
+    col = {name: k for k, name in enumerate(columns)}
+    out = data[:, col["c_atom_stress[5]"]].copy()
+    if "tangential" in contributions:
+        if "c_contacts[7]" not in col:
+            return None
+        out -= data[:, col["c_contacts[7]"]] - data[:, col["c_contacts[3]"]]
+    if "magnetic" in contributions:
+        if "mux" not in col:
+            return None
+        lo, box = dump_box(box_lines)
+        if step > 0 and strain_per_step:
+            # fix deform tilts the box at the end of the step: the forces saw one increment less
+            box = box[:4] + (box[4] - strain_per_step * box[2],) + box[5:]
+        pos = data[:, [col["x"], col["y"], col["z"]]] - lo
+        mom = data[:, [col["mux"], col["muy"], col["muz"]]]
+        out -= magnetic_asymmetry_per_atom(pos, mom, box, scene.dipole.style, scene.dipole.cutoff_d,
+                                           scene.field.multibody_correction)
+    return out
+
+
+# ---------------------------------------------------------------------------- dump writing
+def write_lammps_dump(path, frames) -> Path:
+    """Write a LAMMPS text dump. ``frames``: iterable of dicts with step, box (lx, ly, lz,
+    xy, xz, yz; origin 0), positions (N x 3, unscaled), optional moments (N x 3)."""
+    path = Path(path)
+    with path.open("w") as fh:
+        for fr in frames:
+            lx, ly, lz, xy, xz, yz = fr["box"]
+            pos = np.asarray(fr["positions"], dtype=float)
+            n = len(pos)
+            mom = np.asarray(fr.get("moments", np.zeros((n, 3))), dtype=float)
+            xlo_b = min(0.0, xy, xz, xy + xz)
+            xhi_b = lx + max(0.0, xy, xz, xy + xz)
+            fh.write(f"ITEM: TIMESTEP\n{int(fr['step'])}\nITEM: NUMBER OF ATOMS\n{n}\n")
+            fh.write("ITEM: BOX BOUNDS xy xz yz pp pp pp\n")
+            fh.write(f"{xlo_b:.12g} {xhi_b:.12g} {xy:.12g}\n{min(0.0, yz):.12g} {ly + max(0.0, yz):.12g} {xz:.12g}\n")
+            fh.write(f"0 {lz:.12g} {yz:.12g}\n")
+            fh.write("ITEM: ATOMS id type radius x y z mux muy muz\n")
+            block = np.column_stack([np.arange(1, n + 1), np.ones(n), np.full(n, 0.5), pos, mom])
+            np.savetxt(fh, block, fmt=["%d", "%d", "%.3g"] + ["%.10g"] * 6)
+    return path
+
+
+# ---------------------------------------------------------------------------- a run
+def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
+                energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None) -> pd.DataFrame:
+    """One row per dump frame (step, time_s, contact number, clusters, class fractions,
+    dip angle, thickness, magnetic energy per particle in J); writes structure.parquet,
+    structure_summary.json (means over the second half of the frames) and structure.png."""
+    from mrlammps.analyses.dumps import iter_frames, open_dump, step_dt_s, step_times_s  # noqa: PLC0415
+    from mrlammps.scene import load_scene  # noqa: PLC0415
+
+    run_dir = Path(run_dir)
+    summary = RunRecord.load(run_dir).summary
+    scene = load_scene(run_dir / "scene.toml")
+    contributions = summary.get("contributions", [])
+    time_of = step_times_s(run_dir)
+    dt_of = step_dt_s(run_dir)  # the last step's dt at a frame (the adaptive step changes it)
+    energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
+    stress_Pa = summary["units"]["stress_Pa"]
+    # -mu0 m H per particle (J), as in the run's time series (0 for a summary without moments)
+    zeeman_J = zeeman_energy_J(float(summary.get("derived", {}).get("moment", 0.0)), scene.field.H_kA_per_m)
+    u = open_dump(run_dir)
+    n_frames = u.trajectory.n_frames
+    frames = list(range(0, n_frames, step or 1))
+    keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]})
+    edges = np.linspace(0.0, r_max, nbins + 1)
+    rows, g_frames, sizes_f, dips_f = [], {}, [], []
+    full = iter_frames(run_dir / "dump.lammpstrj")  # float64 frames, in step with the Universe
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Reader has no dt information")
+        for ts in u.trajectory[frames]:
+            dims = ts.dimensions
+            pos = u.atoms.positions.astype(np.float64)
+            cut = max(1.0 + tol, energy_cutoff, r_max if ts.frame in keep_g else 0.0)
+            pairs, dr = pairs_within(pos, dims, cut)
+            near = np.einsum("pa,pa->p", dr, dr) < (1.0 + tol) ** 2 * 1.0000001
+            fc = frame_clusters(pos, dims, tol, pairs[near], dr[near])
+            st = int(ts.data["step"])
+            row = {"frame": ts.frame, "step": st, "time_s": time_of(st)}
+            row.update(frame_summary(fc))
+            if "c_atom_stress[5]" in ts.data:
+                # Shear stress carried by each cluster class: per-atom stress/atom is symmetric,
+                # so this is the tau_xz number (sum over classes = the run's tau_xz_total_Pa).
+                atom_class = fc["clusters"]["class"][fc["labels"]]
+                s_xz = np.asarray(ts.data["c_atom_stress[5]"], dtype=float)
+                volume = box_volume(dims)
+                for name in CLASSES:
+                    row[f"tau_xz_{name}_Pa"] = float(s_xz[atom_class == name].sum()) / volume * stress_Pa
+                # The headline tau_plate = -W_zx per class: stress/atom plus the dz F_x - dx F_z
+                # of the non-central contributions, per atom (plate_stress_per_atom)
+                frame64 = next((f for f in full if f[0] == st), None)
+                plate = None
+                if frame64 is not None:
+                    _, box_lines, columns, data = frame64
+                    plate = plate_stress_per_atom(columns, data, box_lines, st, scene, contributions,
+                                                  scene.shear.rate_per_s * dt_of(st))
+                if plate is not None:
+                    lx, ly, lz = dump_box(box_lines)[1][:3]
+                    for name in CLASSES:
+                        row[f"tau_plate_{name}_Pa"] = float(plate[atom_class == name].sum()) / (lx * ly * lz) * stress_Pa
+            if all(k in ts.data for k in ("mux", "muy", "muz")):
+                e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cutoff, 0.0, pairs, dr)
+                row["magnetic_pair_energy_per_particle_J"] = e * energy_J
+                row["magnetic_energy_per_particle_J"] = e * energy_J + zeeman_J
+            rows.append(row)
+            cl = fc["clusters"]
+            sizes_f.append(cl["size"])
+            dips_f.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
+            if ts.frame in keep_g and r_max <= max_rdf_range(dims) + 1e-9:
+                counts = rdf_counts(dr, edges)
+                g_frames[ts.frame] = (time_of(st), counts[0] / rdf_norm(len(pos), box_volume(dims), edges))
+    df = pd.DataFrame(rows)
+    df.to_parquet(run_dir / "structure.parquet", index=False)
+    half = df.iloc[len(df) // 2:]
+    h0 = len(df) // 2
+    dips = np.concatenate([d for d, _ in dips_f[h0:]])
+    dip_w = np.concatenate([w for _, w in dips_f[h0:]])
+    dist = size_distribution(sizes_f[h0:])
+    steady = {k: (float(half[k].mean()) if pd.api.types.is_numeric_dtype(half[k]) else None)
+              for k in df.columns if k not in ("frame", "step")}
+    out = {
+        "averaging_window_s": [float(half["time_s"].iloc[0]), float(half["time_s"].iloc[-1])],
+        "frames_averaged": int(len(half)),
+        "steady_state": steady,
+        "thresholds": {"contact_tol_d": tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_c1_d": THIN_D,
+                       "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
+        "definitions": {
+            "periodic_dim": "rank of the lattice of image shifts of a cluster's cycles: 1 column, 2 sheet, 3 network",
+            "width": "w = sqrt(12 c + 1) spheres for a cross-section variance c (n for a row of n touching spheres)",
+            "thickness_d": "1 + 2 sqrt(c1 + c2) of the cross-section, size-weighted over chain and thick_chain clusters",
+            "plate_thickness_d": "1 + 2 sqrt(c2): across the plate (a sheet: along its normal), size-weighted",
+            "dip_deg": "atan2(e1_x, e1_z) of the long axis with e1_z >= 0 (a column: its period; a sheet: its "
+                       "steepest in-plane direction); mean over clusters of size > 1",
+            "magnetic_energy_per_particle_J": "point dipoles within energy_cutoff_d, plus -mu0 m H",
+        },
+        "energy_cutoff_d": energy_cutoff,
+        "dip_distribution": {"edges_deg": list(DIP_BINS),
+                             "clusters": list(np.histogram(dips, DIP_BINS)[0].astype(float)),
+                             "particles": list(np.histogram(dips, DIP_BINS, weights=dip_w)[0])},
+        "cluster_size_distribution": {k: list(map(float, dist[k])) for k in dist.columns},
+        "g_r": {"r_d": list(0.5 * (edges[1:] + edges[:-1])),
+                **{f"t={t:.4g}s": list(g) for t, g in g_frames.values()}},
+    }
+    atomic_write_json(run_dir / "structure_summary.json", out, default=float)
+    if plot:
+        _plot_structure(run_dir / "structure.png", df, edges, g_frames)
+    return df
+
+
+def analyze_and_record(run_dir) -> pd.DataFrame:
+    """``analyze_run`` on a finished run, and its structure summary stored under
+    ``summary["structure"]`` in the run's summary.json (what ``mrlammps analyze`` and
+    ``mrlammps study`` do for each run)."""
+    run_dir = Path(run_dir)
+    frame = analyze_run(run_dir)
+    RunRecord.load(run_dir).attach_structure(read_structure_summary(run_dir))
+    return frame
+
+
+def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
+    from mrlammps.analyses.plots import subplots  # noqa: PLC0415
+
+    fig, (a, b) = subplots(1, 2, figsize=(10, 4))
+    r = 0.5 * (edges[1:] + edges[:-1])
+    for t, g in g_frames.values():
+        a.plot(r, g, label=f"t = {t * 1e3:.3g} ms")
+    a.set_xlabel("r / d")
+    a.set_ylabel("g(r)")
+    a.legend()
+    t_ms = df["time_s"] * 1e3
+    for name in CLASSES:
+        b.plot(t_ms, df[f"frac_{name}"], marker=".", label=name, color=CLASS_COLORS[name])
+    b.set_xlabel("t / ms")
+    b.set_ylabel("fraction of particles")
+    b.legend()
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+
+
+def snapshot(run_dir, frame: int = -1, out_png=None, tol: float = CONTACT_TOL, renderer: str = "matplotlib") -> Path:
+    """PNG of one frame, spheres to scale coloured by cluster class, side (xz) and top (xy)
+    views with the sliding box and the time in ms: ``mrlammps.analyses.snapshots.snapshot`` (plain
+    matplotlib by default here; renderer "ovito" or "auto" for OVITO's ray tracer).
+    Default file: run_dir/snapshot_<step>.png."""
+    from mrlammps.analyses.snapshots import snapshot as _snapshot  # noqa: PLC0415
+
+    return _snapshot(run_dir, frame, out_png, renderer=renderer, tol=tol)

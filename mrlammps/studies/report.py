@@ -1,0 +1,200 @@
+"""A study: run a matrix (a paper figure), analyse it, and write a report with figures.
+
+    mrlammps study examples/paper/large_friction.toml -o reports/large [--quick]
+    mrlammps study examples/paper -o reports/            # every matrix in the folder
+
+``--quick`` shrinks every run (QUICK overrides: fewer spheres, a short time, few frames)
+to show the whole pipeline in minutes; without it the runs are the paper's size.
+"""
+
+from __future__ import annotations
+
+import json
+import shutil
+import tomllib
+from pathlib import Path
+
+import pandas as pd
+
+from mrlammps.scene import apply_overrides
+from mrlammps.studies.sweep import MU_AXIS, RUNS, Matrix, load_matrix, run_sweep
+
+QUICK = {"system.n_particles": 150, "run.time_s": 0.004, "run.dump_frames": 8, "dipole.cutoff_d": 3.0}
+SPLIT = ("magnetic", "vdw", "normal", "tangential")
+
+
+def is_matrix_file(path: Path) -> bool:
+    try:
+        data = tomllib.loads(path.read_text())
+    except (tomllib.TOMLDecodeError, OSError):
+        return False
+    return bool(set(data) & {"axes", "zip"}) or "base" in data
+
+
+def quick_matrix(matrix: Matrix) -> Matrix:
+    base = apply_overrides(matrix.base, [f"{k}={v!r}" for k, v in QUICK.items()])
+    zips = []
+    for group in matrix.zips:  # a zipped simulated time is shortened in proportion
+        if "run.time_s" in group:
+            longest = max(group["run.time_s"])
+            group = {**group, "run.time_s": [QUICK["run.time_s"] * t / longest for t in group["run.time_s"]]}
+        zips.append(group)
+    axes = {k: v for k, v in matrix.axes.items() if k not in QUICK or k == "system.n_particles"}
+    return Matrix(name=matrix.name + "-quick", base=base, axes=axes, zips=zips, fixed=matrix.fixed)
+
+
+def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = False, jobs: int | None = None,
+              progress: bool = True) -> Path:
+    """Run, analyse and report one matrix; returns the report's path."""
+    from mrlammps.analyses.structure import analyze_and_record  # noqa: PLC0415
+    from mrlammps.studies.sweep import run_status, write_results  # noqa: PLC0415
+
+    matrix = load_matrix(matrix_path)
+    if quick:
+        matrix = quick_matrix(matrix)
+    out_dir = Path(out_dir)
+    table = run_sweep(matrix, out_dir, jobs=jobs, progress=progress)
+    for key in table["key"]:
+        run_dir = out_dir / RUNS / key
+        if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists() \
+                and not (run_dir / "structure_summary.json").exists():
+            analyze_and_record(run_dir)
+    table = write_results(out_dir)
+    return write_report(out_dir, matrix, table, source=Path(matrix_path), quick=quick)
+
+
+def _fmt(mean: float, sem: float) -> str:
+    if pd.isna(mean):
+        return "-"
+    return f"{mean:.4g} ± {sem:.2g}"
+
+
+def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: Path, quick: bool) -> Path:
+    from mrlammps.analyses.structure import snapshot  # noqa: PLC0415
+    from mrlammps.analyses.plots import fixed_conditions, plot_split, plot_sweep  # noqa: PLC0415
+    from mrlammps.studies.sweep import friction_optima  # noqa: PLC0415
+
+    fig_dir = out_dir / "figures"
+    fig_dir.mkdir(exist_ok=True)
+    axes = [a for a in matrix.axis_fields if a in table.columns]
+    done = table[table["status"] == "completed"]
+    lines = [f"# Study `{matrix.name}`", ""]
+    lines += [f"Matrix: `{source}`{' (quick mode: ' + ', '.join(f'{k} = {v}' for k, v in QUICK.items()) + ')' if quick else ''}.",
+              f"{len(done)} of {len(table)} runs completed. Shear stresses in Pa, steady-state mean ± standard "
+              "error from the integrated autocorrelation time (! = the window drifts, * = fewer than 10 "
+              "independent samples); `tau_plate` (= -W_zx) is the headline, `tau_paper` the paper's eq. 13.", ""]
+    header = axes + ["status", "tau_plate total"] + [f"plate {c}" for c in SPLIT] + ["tau_paper total", "contacts/sphere"]
+    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    for _, row in table.iterrows():
+        cells = [str(row[a]) for a in axes] + [str(row["status"])]
+        flags = ("!" if row.get("tau_plate_total_Pa_stationary") is False else "") + (
+            "*" if row.get("tau_plate_total_Pa_n_eff", 99) < 10 else "")
+        cells.append(_fmt(row.get("tau_plate_total_Pa"), row.get("tau_plate_total_Pa_sem")) + flags)
+        cells += [_fmt(row.get(f"tau_plate_{c}_Pa"), row.get(f"tau_plate_{c}_Pa_sem")) for c in SPLIT]
+        cells.append(_fmt(row.get("tau_paper_total_Pa"), row.get("tau_paper_total_Pa_sem")))
+        cells.append(_fmt(row.get("contact_number"), row.get("contact_number_sem")))
+        lines.append("| " + " | ".join(cells) + " |")
+    if "system.seed" in axes and len(done):
+        from mrlammps.studies.sweep import replicate_means  # noqa: PLC0415
+
+        others = [a for a in axes if a != "system.seed"]
+        lines += ["", "Seeds as replicates: mean over seeds ± between-seed standard error, with the "
+                  "within-run error of that mean beside it.", ""]
+        reps = replicate_means(table, others, "tau_plate_total_Pa")
+        head = others + ["seeds", "tau_plate total (between seeds)", "within-run error"]
+        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+        for _, r in reps.iterrows():
+            lines.append("| " + " | ".join([str(r[a]) for a in others] + [
+                str(r["n_seeds"]), _fmt(r["mean"], r["between_seed_sem"]), f"{r['within_run_sem']:.2g}"]) + " |")
+    failed = table[table["status"] == "failed"]
+    for _, row in failed.iterrows():
+        lines.append(f"\nFailed run `{row['key']}`: {row.get('error')}")
+    if MU_AXIS in axes and len(done):
+        optima = friction_optima(table)
+        if len(optima):
+            optima = optima.drop(columns=["test"], errors="ignore")
+            lines += ["", "## Optimal friction coefficient", "",
+                      "Largest `tau_plate_total_Pa` per group (seeds averaged), whether it is significant "
+                      "(best against the runner-up, and against a flat stress; see `verdict` and `test`); "
+                      "range: 16-84 % of a parametric bootstrap over the means' errors.", "", optima.to_markdown(index=False) if _has_tabulate()
+                      else "```\n" + optima.to_string(index=False) + "\n```"]
+    choices = model_choice_summary(table, axes)
+    if choices is not None and len(choices):
+        lines += ["", "## What each combination of the other axes gives", "",
+                  "Friction's direct share of the stress at the lowest mu (tangential / total) and the "
+                  "stress at the highest mu relative to the lowest (> 1: friction enhances the stress); "
+                  "seeds averaged, errors propagated from the within-run standard errors.", "",
+                  "```", choices.to_string(index=False), "```"]
+    lines += ["", "## Figures", ""]
+    if axes and len(done):
+        x = MU_AXIS if MU_AXIS in axes else axes[0]
+        others = [a for a in axes if a not in (x, "system.seed")]
+        fixed = fixed_conditions([out_dir / RUNS / key for key in done["key"]])
+        for y in ("tau_plate_total_Pa", "tau_paper_total_Pa"):
+            png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y,
+                             fixed=fixed)
+            lines.append(f"![{y} against {x}](figures/{png.name})")
+    if len(done):
+        first = out_dir / RUNS / done["key"].iloc[0]
+        label = ", ".join(f"{a} = {done[a].iloc[0]}" for a in axes)
+        lines += ["", f"Stress against time, split by contribution ({label}):", ""]
+        png = plot_split(first, fig_dir / "split_first_run.png")
+        lines.append(f"![split](figures/{png.name})")
+        if (first / "structure.png").exists():
+            shutil.copyfile(first / "structure.png", fig_dir / "structure_first_run.png")
+            lines += ["", "g(r) at three times and the cluster classes against time (same run):", "",
+                      "![structure](figures/structure_first_run.png)"]
+        if (first / "dump.lammpstrj").exists():
+            png = snapshot(first, frame=-1, out_png=fig_dir / "snapshot_first_run.png")
+            lines += ["", "Last frame, coloured by cluster class:", "", f"![snapshot](figures/{png.name})"]
+    provenance = {"matrix": str(source), "quick": quick, "runs": len(table),
+                  "completed": int(len(done)), "wall_s_total": float(table.get("wall_s", pd.Series()).sum())}
+    lines += ["", "## Provenance", "", "```json", json.dumps(provenance, indent=2), "```"]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def model_choice_summary(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame | None:
+    """Per group of the non-mu, non-seed axes: tangential share at the lowest mu and the
+    ratio of the stress at the highest mu to the lowest, for tau_plate and tau_paper."""
+    import numpy as np  # noqa: PLC0415
+
+    if MU_AXIS not in axes or table[MU_AXIS].nunique() < 2:
+        return None
+    done = table[table["status"] == "completed"]
+    group_axes = [a for a in axes if a not in (MU_AXIS, "system.seed")]
+    if not group_axes or done.empty:
+        return None
+
+    def mean_sem(g: pd.DataFrame, col: str) -> tuple[float, float]:
+        if col not in g:
+            return float("nan"), float("nan")
+        return float(g[col].mean()), float(np.sqrt((g[f"{col}_sem"] ** 2).sum()) / len(g))
+
+    rows = []
+    for key, g in done.groupby(group_axes):
+        if g[MU_AXIS].nunique() < 2:
+            continue  # needs a low and a high mu that both completed
+        lo, hi = g[g[MU_AXIS] == g[MU_AXIS].min()], g[g[MU_AXIS] == g[MU_AXIS].max()]
+        row = dict(zip(group_axes, key if isinstance(key, tuple) else (key,)))
+        for kind in ("plate", "paper"):
+            t_lo, e_lo = mean_sem(lo, f"tau_{kind}_total_Pa")
+            f_lo, ef_lo = mean_sem(lo, f"tau_{kind}_tangential_Pa")
+            t_hi, e_hi = mean_sem(hi, f"tau_{kind}_total_Pa")
+            share = f_lo / t_lo if t_lo else float("nan")
+            ratio = t_hi / t_lo if t_lo else float("nan")
+            row[f"{kind}: friction share at mu={lo[MU_AXIS].iloc[0]:g}"] = (
+                f"{share:.3f} ± {abs(share) * np.hypot(ef_lo / f_lo if f_lo else 0, e_lo / t_lo):.2g}")
+            row[f"{kind}: tau(mu={hi[MU_AXIS].iloc[0]:g})/tau(mu={lo[MU_AXIS].iloc[0]:g})"] = (
+                f"{ratio:.3f} ± {abs(ratio) * np.hypot(e_hi / t_hi if t_hi else 0, e_lo / t_lo):.2g}")
+        rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _has_tabulate() -> bool:
+    try:
+        import tabulate  # noqa: F401, PLC0415
+    except ImportError:
+        return False
+    return True
