@@ -79,6 +79,10 @@ def frame_index(run_dir: str | Path, frame: int | None = None, time_s: float | N
         times = np.array([ts.time for ts in u.trajectory])
         if u.trajectory.units.get("time") != "s":
             raise SnapshotError(f"{run_dir}: no summary.json, so the dump's times are unknown; give a frame index")
+        slack = (times[-1] - times[0]) / max(1, n - 1) / 2  # half a frame spacing
+        if not times[0] - slack <= time_s <= times[-1] + slack:
+            raise SnapshotError(f"--time {time_s * 1e3:.4g} ms: the dump's frames cover "
+                                f"{times[0] * 1e3:.4g}-{times[-1] * 1e3:.4g} ms")
         return int(np.argmin(np.abs(times - time_s)))
     frame = -1 if frame is None else frame
     if not -n <= frame < n:
