@@ -15,7 +15,7 @@ from pathlib import Path
 from mrlammps import __version__
 from mrlammps.deck import DeckError, build_deck
 from mrlammps.scene import SceneError, load_scene
-from mrlammps.sweep import MatrixError, SweepInterrupted
+from mrlammps.studies.sweep import MatrixError, SweepInterrupted
 
 
 class UsageError(ValueError):
@@ -100,7 +100,7 @@ def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
     import signal  # noqa: PLC0415
     import subprocess  # noqa: PLC0415
 
-    from mrlammps.sweep import mpirun_path  # noqa: PLC0415
+    from mrlammps.studies.sweep import mpirun_path  # noqa: PLC0415
 
     cmd = [str(mpirun_path()), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run"]
     cmd += [args.scene] if args.scene else []
@@ -157,15 +157,14 @@ def _parse_time_s(text: str) -> float:
 
 
 def _run_summary(run_dir: Path) -> dict:
-    import json  # noqa: PLC0415
+    from mrlammps.record import RunRecord, RunRecordError  # noqa: PLC0415
 
-    path = run_dir / "summary.json"
-    if not path.is_file():
-        raise UsageError(f"{run_dir} is not a run directory (no summary.json)")
     try:
-        return json.loads(path.read_text())
-    except (ValueError, UnicodeDecodeError) as exc:
-        raise UsageError(f"{path} is damaged ({exc}); rerun into this directory with --overwrite") from None
+        return RunRecord.load(run_dir).summary
+    except RunRecordError as exc:
+        if exc.reason == "missing":
+            raise UsageError(str(exc)) from None
+        raise UsageError(f"{exc}; rerun into this directory with --overwrite") from None
 
 
 def _failure_note(summary: dict, who: str) -> str | None:
@@ -177,41 +176,27 @@ def _failure_note(summary: dict, who: str) -> str | None:
     return f"note: {who} {status}{error}"
 
 
-def _analyze_one(run_dir: Path):
-    import json  # noqa: PLC0415
-    import os  # noqa: PLC0415
-
-    from mrlammps.analysis import analyze_run  # noqa: PLC0415
-
-    frame = analyze_run(run_dir)
-    structure = json.loads((run_dir / "structure_summary.json").read_text())
-    summary_path = run_dir / "summary.json"
-    summary = json.loads(summary_path.read_text())
-    summary["structure"] = structure
-    tmp = summary_path.with_name("summary.json.tmp")
-    tmp.write_text(json.dumps(summary, indent=2, default=float) + "\n")
-    os.replace(tmp, summary_path)
-    return frame
-
-
 def cmd_analyze(args) -> int:
+    from mrlammps.analyses.structure import analyze_and_record  # noqa: PLC0415
+    from mrlammps.record import RunRecord  # noqa: PLC0415
+
     target = Path(args.run_dir)
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
-        from mrlammps.sweep import RUNS, run_status, write_results  # noqa: PLC0415
+        from mrlammps.studies.sweep import RUNS, run_status, write_results  # noqa: PLC0415
 
         done = 0
         for run_dir in sorted((target / RUNS).iterdir()):
             if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists():
-                _analyze_one(run_dir)
+                analyze_and_record(run_dir)
                 done += 1
         write_results(target)
         print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
         return 0
-    if not (target / "summary.json").exists():
+    if not RunRecord.exists(target):
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
         return 2
     summary = _run_summary(target)
-    frame = _analyze_one(target)
+    frame = analyze_and_record(target)
     note = _failure_note(summary, f"the run {target}")
     if note:
         print(note)
@@ -249,7 +234,7 @@ def _run_with_dump(run_dir: Path) -> str | None:
 
 
 def cmd_snapshot(args) -> int:
-    from mrlammps.snapshots import SnapshotError, snapshot  # noqa: PLC0415
+    from mrlammps.analyses.snapshots import SnapshotError, snapshot  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     problem = _run_with_dump(run_dir)
@@ -268,7 +253,7 @@ def cmd_snapshot(args) -> int:
 
 
 def cmd_movie(args) -> int:
-    from mrlammps.snapshots import SnapshotError, movie  # noqa: PLC0415
+    from mrlammps.analyses.snapshots import SnapshotError, movie  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
     problem = _run_with_dump(run_dir)
@@ -288,7 +273,7 @@ def cmd_movie(args) -> int:
 
 
 def cmd_sweep(args) -> int:
-    from mrlammps.sweep import run_sweep  # noqa: PLC0415
+    from mrlammps.studies.sweep import run_sweep  # noqa: PLC0415
 
     table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, scheduler=args.scheduler,
                       retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet,
@@ -340,7 +325,7 @@ def _results_warnings(table) -> list[str]:
 
 
 def cmd_results(args) -> int:
-    from mrlammps.sweep import MANIFEST, collect  # noqa: PLC0415
+    from mrlammps.studies.sweep import MANIFEST, collect  # noqa: PLC0415
 
     if not (Path(args.sweep_dir) / MANIFEST).is_file():
         raise UsageError(f"{args.sweep_dir} is not a sweep directory (no {MANIFEST}); give the -o of a sweep")
@@ -356,8 +341,8 @@ def cmd_results(args) -> int:
 
 
 def cmd_plot(args) -> int:
-    from mrlammps.plots import fixed_conditions, plot_sweep, plot_timeseries  # noqa: PLC0415
-    from mrlammps.sweep import RUNS, collect  # noqa: PLC0415
+    from mrlammps.analyses.plots import fixed_conditions, plot_sweep, plot_timeseries  # noqa: PLC0415
+    from mrlammps.studies.sweep import RUNS, collect  # noqa: PLC0415
 
     sweep_dir = Path(args.sweep_dir)
     if args.timeseries:
@@ -385,8 +370,8 @@ def cmd_plot(args) -> int:
 def cmd_compare(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.compare import compare_dumps, compare_means, compare_structure  # noqa: PLC0415
-    from mrlammps.plots import plot_timeseries  # noqa: PLC0415
+    from mrlammps.studies.compare import compare_dumps, compare_means, compare_structure  # noqa: PLC0415
+    from mrlammps.analyses.plots import plot_timeseries  # noqa: PLC0415
 
     runs = [Path(r) for r in args.runs]
     summaries = [_run_summary(r) for r in runs]
@@ -408,7 +393,7 @@ def cmd_compare(args) -> int:
     plot_timeseries(runs, out, labels=[f"run_{k}" for k in range(len(runs))])
     print(f"\nwrote {out}")
     if structure is not None:
-        from mrlammps.plots import plot_rdfs  # noqa: PLC0415
+        from mrlammps.analyses.plots import plot_rdfs  # noqa: PLC0415
 
         gr_png = out.with_name(out.stem + "_gr.png")
         plot_rdfs(runs, gr_png, labels=[f"run_{k}" for k in range(len(runs))])
@@ -423,7 +408,7 @@ def cmd_compare(args) -> int:
 def cmd_converge(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.converge import run_convergence  # noqa: PLC0415
+    from mrlammps.studies.converge import run_convergence  # noqa: PLC0415
 
     result = run_convergence(args.scene, args.vary, args.output, overrides=args.overrides, jobs=args.jobs,
                              progress=not args.quiet)
@@ -441,7 +426,7 @@ def cmd_converge(args) -> int:
 def cmd_stability(args) -> int:
     import pandas as pd  # noqa: PLC0415
 
-    from mrlammps.stability import run_stability  # noqa: PLC0415
+    from mrlammps.studies.stability import run_stability  # noqa: PLC0415
 
     table = run_stability(args.output, quick=args.quick, jobs=args.jobs, progress=not args.quiet)
     with pd.option_context("display.width", 250, "display.max_colwidth", 120, "display.float_format", "{:.4g}".format):
@@ -452,7 +437,7 @@ def cmd_stability(args) -> int:
 
 
 def cmd_study(args) -> int:
-    from mrlammps.report import is_matrix_file, run_study  # noqa: PLC0415
+    from mrlammps.studies.report import is_matrix_file, run_study  # noqa: PLC0415
 
     target, out = Path(args.matrix), Path(args.output)
     if target.is_dir():

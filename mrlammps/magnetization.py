@@ -1,4 +1,4 @@
-"""Magnetization laws M(H) of MODEL.md section 2 (SI units, vectorised over H).
+"""Magnetization laws M(H) of docs/model.md, "Magnetization laws" (SI units, vectorised over H).
 
 Every law gives the magnitude of the magnetization M (A/m) of a sphere in a field of
 magnitude H (A/m); the moment is m = M V_p along the (local) field. The laws and their
@@ -21,8 +21,8 @@ import math
 
 import numpy as np
 
-MU0 = 4e-7 * math.pi  # T m / A, as in mrlammps.model
-K_BOLTZMANN = 1.380649e-23  # J / K
+from mrlammps.constants import K_BOLTZMANN, MU0
+
 DEFAULT_TEMPERATURE_K = 298.0
 
 

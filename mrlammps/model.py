@@ -1,4 +1,4 @@
-"""Derived quantities of a scene (MODEL.md sections 1-3) and its reduced LAMMPS units.
+"""Derived quantities of a scene (docs/model.md, "Scene and box" to "Kinetics and rotation") and its reduced LAMMPS units.
 
 LAMMPS runs in `units lj` with length d, force F_u and time t_u = d xi / F_u, so the
 translational drag is exactly 1 and the rotational drag 1/3 (xi_r = xi d^2 / 3). F_u is the
@@ -12,10 +12,13 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
+from mrlammps.constants import MU0
 from mrlammps.magnetization import magnetization
-from mrlammps.scene import Scene
+from mrlammps.scene import Material, Scene
 
-MU0 = 4e-7 * math.pi  # vacuum permeability, T m / A (the paper's value)
+# Mindlin tangential stiffness as a fraction of the Hertz normal one (docs/model.md, "Mindlin
+# spring and Coulomb friction"): k_t = (2/7) k_n, both multiplied by the contact radius.
+MINDLIN_RATIO = 2 / 7
 ZETA3 = 1.2020569031595942
 
 # Explicit overdamped Euler is stable for dt < ~0.65 xi / k_eff (LAMMPS-NOTES.md "Stability").
@@ -45,12 +48,12 @@ AUTO_EVERY_STEPS = 8
 
 
 def crowding_factor(phi: float) -> float:
-    """c_h of MODEL.md section 2 (Re term neglected)."""
+    """c_h of docs/model.md, "Drag" (Re term neglected)."""
     return (1 + 5.81 * phi) / (1 - phi) ** 3 + 0.48 * phi ** (1 / 3) / (1 - phi) ** 4
 
 
 def multibody_correction(r_over_d, theta_deg):
-    """c_m(r, theta) of MODEL.md section 2; theta folded into [0, 90] degrees. Works on arrays."""
+    """c_m(r, theta) of docs/model.md, "Dipoles, with the multibody correction c_m"; theta folded into [0, 90] degrees. Works on arrays."""
     import numpy as np  # noqa: PLC0415
 
     r = np.asarray(r_over_d, dtype=float)
@@ -58,6 +61,27 @@ def multibody_correction(r_over_d, theta_deg):
     th = np.where(th > 90.0, 180.0 - th, th)
     corr = 1 + (3 - 2 * r) ** 2 * (0.6017 / (1 + np.exp((th - 34.55) / 12.52)) - 0.2279)
     return np.where(r <= 1.5, corr, 1.0)
+
+
+def hertz_kn_Pa(material: Material) -> float:
+    """k_n (Pa) of LAMMPS's granular `hertz` model, F_n = k_n a delta with a = sqrt(R_eff delta),
+    R_eff = d/4, for the asperity law of docs/model.md, "Hertz normal contact":
+    k_n = (4/3) E/(1-nu^2) sqrt(h/d). ``hertz_prefactor`` is the same law as F_n = K delta^1.5."""
+    m = material
+    return (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
+
+
+def hertz_prefactor(material: Material) -> float:
+    """K (N / m^1.5) of F_n = K delta^(3/2) = (2/3) E/(1-nu^2) h^(1/2) delta^(3/2) (h in m),
+    i.e. k_n sqrt(d) / 2 of ``hertz_kn_Pa`` (written out here so that its rounding, and the
+    time steps derived from it, stay as they were)."""
+    m = material
+    return (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d * m.diameter_m)
+
+
+def zeeman_energy_J(moment_A_m2: float, H_kA_per_m: float) -> float:
+    """-mu0 m H: the energy (J) of one moment along the external field."""
+    return -MU0 * moment_A_m2 * H_kA_per_m * 1e3
 
 
 @dataclass(frozen=True)
@@ -110,7 +134,7 @@ def derive(scene: Scene) -> Derived:
     xi = 3 * math.pi * scene.fluid.viscosity_Pa_s * d * ch
     xi_r = math.pi * scene.fluid.viscosity_Pa_s * d**3 * ch
     box = (scene.system.n_particles * vp / phi) ** (1 / 3)
-    k_hertz = (2 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d * d)
+    k_hertz = hertz_prefactor(m)
     # Contact force scale for moment-free scenes: the Hertz force at 1e-3 d overlap.
     force_unit = F0 if F0 > 0 else k_hertz * (1e-3 * d) ** 1.5
     return Derived(
@@ -148,10 +172,12 @@ class TimestepChoice:
 def resistance_torque_stiffness(scene: Scene) -> float:
     """Largest torque per radian (N m) of the sds rolling / twisting springs (scene.Friction):
     k_roll R_eff^2 and k_tw, both ratio * k_t * d * R_eff^2 with k_t the Mindlin coefficient
-    (2/7) (4/3) E/(1-nu^2) sqrt(h/d) in Pa; 0 without them. (Marshall twisting,
+    MINDLIN_RATIO * hertz_kn_Pa in Pa; 0 without them. (Marshall twisting,
     k_t a^2 / 2 with the contact radius a << d, is far softer and bounds nothing.)"""
     f, m = scene.friction, scene.material
     d = m.diameter_m
+    # MINDLIN_RATIO * hertz_kn_Pa(m), written out in the order that sets the time steps of
+    # existing scenes to the last bit
     kt = (2 / 7) * (4 / 3) * m.youngs_modulus_Pa / (1 - m.poisson_ratio**2) * math.sqrt(m.asperity_height_d)
     ratios = ([f.rolling_stiffness_ratio] if f.rolling_mu > 0 else []) + (
         [f.twisting_stiffness_ratio] if f.twisting == "sds" else []
@@ -160,7 +186,7 @@ def resistance_torque_stiffness(scene: Scene) -> float:
 
 
 def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]:
-    """Upper bounds on dt (s) from MODEL.md section 3, each already including its safety factor."""
+    """Upper bounds on dt (s) of docs/model.md, "Time step", each already including its safety factor."""
     dv = dv or derive(scene)
     viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_edge**2 / (8 * dv.d)
     f_expected = EXPECTED_FORCE_FACTOR * max(dv.F0, viscous_chain, 1e-300)

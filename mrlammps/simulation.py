@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import contextlib
 import fcntl
-import json
 import math
 import os
 import signal
@@ -26,14 +25,15 @@ from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_FILE, Deck, DeckError, build_deck,
                            check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
-from mrlammps.results import HEADLINE, format_table, headline, steady_state, warnings_for
+from mrlammps.physics import Contacts, Dipoles, VanDerWaals
+from mrlammps.record import SUMMARY_FILE, RunRecord
+from mrlammps.record.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
-from mrlammps.tomlio import dumps_toml
+from mrlammps.fileio import atomic_write_text, dumps_toml
 
-SUMMARY_FILE = "summary.json"
 SCENE_FILE = "scene.toml"
 RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directory
-SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.sweep), kept when a directory is emptied
+SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.studies.sweep), kept when a directory is emptied
 # What a run leaves (besides its deck): any of these means the directory holds a run.
 RUN_MARKERS = (SUMMARY_FILE, TIMESERIES_FILE, "timeseries.parquet", LOG_FILE, DUMP_FILE)
 DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE)
@@ -176,12 +176,6 @@ def cost_line(deck: Deck) -> str:
             f"estimated wall time ~{format_duration(estimated_wall_s(deck))} on one core")
 
 
-def _atomic_write(path: Path, text: str) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
-
-
 def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, positions_d=None, *,
             write: bool = True, min_window_samples: int = MIN_WINDOW_SAMPLES) -> Deck:
     """Build the deck and (``write``: rank 0 under mpirun) write it and the resolved scene.
@@ -193,7 +187,7 @@ def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, position
     check_sampling(scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, min_window_samples)
     if write:
         deck.write(run_dir)
-        _atomic_write(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
+        atomic_write_text(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
     return deck
 
 
@@ -415,35 +409,15 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         },
     }
     if rank == 0:
-        _atomic_write(run_dir / SUMMARY_FILE, json.dumps(summary, indent=2, default=float) + "\n")
+        RunRecord(run_dir, summary).save()
     return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:
     notes = [plugin_note]
-    if "vdw" in deck.contributions:
-        notes.append(
-            f"van der Waals evaluated at max(r, {scene.run.vdw_min_separation_d} d) and cut off at "
-            f"{scene.run.vdw_cutoff_d} d"
-        )
-    if "magnetic" in deck.contributions:
-        notes.append(
-            f"dipoles: style {scene.dipole.style!r}, cut-off {scene.dipole.cutoff_d} d, multibody correction "
-            + ("on" if scene.field.multibody_correction else "off")
-            + "; the magnetic energy excludes c_m"
-        )
-    if scene.friction.spring == "per-step" and scene.friction.mu > 0:
-        notes.append(
-            f"friction.spring = 'per-step' (the paper's literal reading): F_t = -k_t v_t dt, clipped at "
-            f"mu |F_n|, acts on each step's increment only, so below the Coulomb clip the tangential force "
-            f"is proportional to the time step (dt = {deck.timestep.dt_s:.3g} s here): results depend on dt"
-        )
-    if scene.kinetics.normal_force_cap is not None:
-        notes.append(
-            f"kinetics.normal_force_cap = {scene.kinetics.normal_force_cap:g}: |F_n| <= c_cap * 2 F0 c_m(d, 0) "
-            "(pair mr/contact); the Coulomb limit uses the capped |F_n|, the Mindlin stiffness k_t = 2/7 k_n a "
-            "is not capped"
-        )
+    # each contribution's notes (mrlammps.physics), in the order the summary has always had
+    for kind in (VanDerWaals, Dipoles, Contacts):
+        notes += [n for c in deck.physics if isinstance(c, kind) for n in c.notes(deck)]
     if scene.run.timestep_s != "auto" and deck.timestep.dt_s > deck.timestep.bound_s:
         notes.append(
             f"WARNING: run.timestep_s = {deck.timestep.dt_s:.3g} s exceeds the stability bound "
