@@ -110,11 +110,10 @@ def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
     cmd += ["--overwrite"] * bool(args.overwrite) + ["--quiet"] * bool(args.quiet) + ["--ranks", "1"]
     if not args.quiet:
         print(f"running on {why}", file=sys.stderr)
-    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # the ranks handle Ctrl-C themselves
-    try:
-        return subprocess.run(cmd).returncode
-    finally:
-        signal.signal(signal.SIGINT, previous)
+    # The ranks handle Ctrl-C themselves; this process ignores it to the end, so that a
+    # repeated Ctrl-C after the ranks have stopped cannot turn their exit code 1 into a crash.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return subprocess.run(cmd).returncode
 
 
 def cmd_run(args) -> int:

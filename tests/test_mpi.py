@@ -118,3 +118,38 @@ def test_contacts_compute_matches_pair_local(make_scene, live_deck):
                                rtol=1e-12, atol=1e-14)
     assert v[9] == len(rows)
     assert v[10] == pytest.approx(np.max(1.0 - rows[:, 0]), rel=1e-12)
+
+
+@needs_mpirun
+def test_ctrl_c_on_two_ranks_stops_both_at_one_sample_and_keeps_the_summary(tmp_path, plugin_path):
+    """`mrlammps run --ranks 2` relaunches under mpirun; Ctrl-C (SIGINT to the terminal's
+    process group) reaches every rank, they agree to stop at the same sample, write the
+    summary and exit 1; a second Ctrl-C does not tear that down."""
+    import signal
+    import time
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(filter(None, [str(ROOT), os.environ.get("PYTHONPATH")])))
+    for var in ("PMI_RANK", "PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_RANK", "SLURM_STEP_NUM_TASKS"):
+        env.pop(var, None)
+    out = tmp_path / "run"
+    cmd = [sys.executable, "-m", "mrlammps.cli", "run", "--set", "system.n_particles=300", "--set", "run.time_s=0.05",
+           "--set", "run.dump_frames=0", "--ranks", "2", "-o", str(out), "--quiet"]
+    proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            text=True)
+    series = out / "timeseries.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (series.exists() and len(series.read_text().splitlines()) > 5):
+        time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)
+    time.sleep(0.5)
+    os.killpg(proc.pid, signal.SIGINT)
+    try:
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 1, err[-2000:]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["provenance"]["mpi_ranks"] == 2
+    rows = pd.read_csv(series)
+    assert 5 <= len(rows) < 400 and rows["step"].is_monotonic_increasing
