@@ -94,7 +94,7 @@ def _ranks_for(args, scene) -> tuple[int, str]:
     return ranks, f"{ranks} MPI ranks (--ranks)"
 
 
-def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
+def _relaunch_under_mpirun(args, ranks: int, why: str, scene_name: str) -> int:
     """Run this same `run` command on ``ranks`` ranks under the mpirun of the mpich wheel.
     Ctrl-C reaches every rank (same terminal process group); they agree to stop at one sample."""
     import signal  # noqa: PLC0415
@@ -110,10 +110,46 @@ def _relaunch_under_mpirun(args, ranks: int, why: str) -> int:
     cmd += ["--overwrite"] * bool(args.overwrite) + ["--quiet"] * bool(args.quiet) + ["--ranks", "1"]
     if not args.quiet:
         print(f"running on {why}", file=sys.stderr)
-    # The ranks handle Ctrl-C themselves; this process ignores it to the end, so that a
-    # repeated Ctrl-C after the ranks have stopped cannot turn their exit code 1 into a crash.
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    return subprocess.run(cmd).returncode
+    # mpirun runs in a session of its own, so the terminal's Ctrl-C reaches only this process,
+    # which passes the first one on to mpirun (which forwards it to every rank: they agree to
+    # stop at one sample) and ignores the rest; Hydra receiving a burst of them itself races
+    # with the ranks' exit and aborts.
+    from mrlammps.studies.sweep import die_with_parent  # noqa: PLC0415
+
+    proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=die_with_parent)
+    forwarded = []
+
+    def forward(signum, frame) -> None:  # noqa: ARG001
+        if not forwarded:
+            forwarded.append(signum)
+            with contextlib.suppress(ProcessLookupError):
+                proc.send_signal(signal.SIGINT)
+
+    signal.signal(signal.SIGINT, forward)
+    signal.signal(signal.SIGTERM, forward)
+    while True:
+        try:
+            code = proc.wait()
+            break
+        except KeyboardInterrupt:  # not expected (the handler above); keep waiting
+            continue
+    _ignore_further_interrupts()
+    # Hydra's mpiexec exits through the forwarded signal itself: the ranks' summary says how
+    # the run ended (0 completed, 1 failed or interrupted; 2 stays bad input).
+    out = Path(args.output) if args.output else Path("runs") / scene_name
+    status = _summary_status(out)
+    if status is not None and code != 2:
+        return 0 if status == "completed" else 1
+    return 1 if forwarded and code != 2 else (code if code >= 0 else 1)
+
+
+def _summary_status(run_dir: Path) -> str | None:
+    import json  # noqa: PLC0415
+
+    try:
+        return json.loads((run_dir / "summary.json").read_text()).get("status")
+    except (OSError, ValueError, AttributeError):
+        return None
 
 
 def cmd_run(args) -> int:
@@ -124,7 +160,7 @@ def cmd_run(args) -> int:
     _input_outside(args.scene, out)
     ranks, why = _ranks_for(args, scene)
     if ranks > 1:
-        return _relaunch_under_mpirun(args, ranks, why)
+        return _relaunch_under_mpirun(args, ranks, why, scene.name)
     result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True,
                        overwrite=args.overwrite)
     if result.status == "interrupted":
@@ -142,6 +178,9 @@ def _ignore_further_interrupts() -> None:
 
     if threading.current_thread() is threading.main_thread():
         signal.signal(signal.SIGINT, signal.SIG_IGN)
+        # Blocked, not only ignored: Python's finalization restores the default disposition,
+        # and a Ctrl-C arriving then would still kill the process (exit status -2).
+        signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
 
 
 _TIME = re.compile(r"^\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*(s|ms|us)\s*$")

@@ -208,7 +208,7 @@ def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = F
     ``ranks`` > 1: the simulation runs under mpirun in a child process (killed with us)."""
     from mrlammps.simulation import run_scene  # noqa: PLC0415
 
-    _die_with_parent()
+    die_with_parent()
     if _WORKER_INTERRUPTED:  # Ctrl-C reached this worker: start nothing new
         return {"status": "interrupted", "reused": False, "started": False}
     run_dir_p = Path(run_dir)
@@ -273,7 +273,7 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     scene_file.write_text(dumps_toml(scene.resolved()))
     cmd = [str(mpirun), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run", str(scene_file),
            "-o", str(run_dir), "--quiet", "--overwrite"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=_die_with_parent)
+    proc = subprocess.run(cmd, capture_output=True, text=True, preexec_fn=die_with_parent)
     scene_file.unlink(missing_ok=True)
     status = run_status(run_dir)
     if status is None:  # died before writing its summary
@@ -283,7 +283,7 @@ def _run_under_mpirun(scene, run_dir: Path, ranks: int) -> dict[str, Any]:
     return {"status": status, "reused": False, "error": (read_summary(run_dir) or {}).get("error")}
 
 
-def _die_with_parent() -> None:
+def die_with_parent() -> None:
     """Linux: a worker process is killed when the sweep process dies (kill -9 included)."""
     try:
         import ctypes  # noqa: PLC0415
