@@ -533,7 +533,7 @@ def run_sweep(
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
     jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler)
     executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs)
-    bar = _SweepProgress(len(specs), done_before, progress)
+    bar = _SweepProgress(len(specs), done_before, progress, None if scheduler else jobs)
     futures: dict = {}
     interrupted = False
     try:
@@ -718,8 +718,9 @@ def write_optima(sweep_dir: Path, table: pd.DataFrame) -> None:
 class _SweepProgress:
     """A tqdm bar on a terminal; one plain line per finished run in a log (not a terminal)."""
 
-    def __init__(self, total: int, done: int, enabled: bool):
+    def __init__(self, total: int, done: int, enabled: bool, slots: int | None = None):
         self.failed = 0
+        self.slots = slots  # simulations at a time (local pool, first in first out); None: unknown (Dask)
         self.bar = None
         self.plain = enabled and not (sys.stderr.isatty() and sys.stdout.isatty())
         self.total, self.done = total, done
@@ -728,18 +729,26 @@ class _SweepProgress:
 
             self.bar = tqdm(total=total, initial=done, unit="run", file=sys.stderr, dynamic_ncols=True)
 
+    def counts(self, running: dict[str, RunSpec]) -> str:
+        """'running R, queued Q, failed F' (submitted runs, when the pool size is unknown)."""
+        if self.slots is None:
+            return f"submitted {len(running)}, failed {self.failed}"
+        now = min(len(running), self.slots)
+        return f"running {now}, queued {len(running) - now}, failed {self.failed}"
+
     def update(self, running: dict[str, RunSpec]) -> None:
         if self.bar is not None:
-            current = "; ".join(s.label for s in list(running.values())[:2])
-            self.bar.set_postfix_str(f"in flight {len(running)}, failed {self.failed} | {current}")
+            now = list(running.values())[: self.slots or 2]
+            current = "; ".join(s.label for s in now[:2])
+            self.bar.set_postfix_str(f"{self.counts(running)} | {current}")
 
     def finished(self, status: str, running: dict[str, RunSpec]) -> None:
         if status == "failed":
             self.failed += 1
         self.done += 1
         if self.plain:
-            print(f"sweep: {self.done}/{self.total} runs done ({status}), {len(running)} in flight, "
-                  f"{self.failed} failed", file=sys.stderr, flush=True)
+            print(f"sweep: {self.done}/{self.total} runs done ({status}), {self.counts(running)}",
+                  file=sys.stderr, flush=True)
         if self.bar is not None:
             self.bar.update(1)
         self.update(running)
