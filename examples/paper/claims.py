@@ -78,6 +78,17 @@ def sizes(table: pd.DataFrame) -> tuple[str, str]:
     return "/".join(n), (f"{int(seeds.min())}" if seeds is not None and len(seeds) else "1")
 
 
+def drift_note(table: pd.DataFrame) -> str:
+    """How many of the runs' averaging windows drift (statistics.drift_test on the headline)."""
+    col = f"{Y}_stationary"
+    if col not in table.columns or not len(table):
+        return ""
+    drifting = ~table[col].astype(str).str.lower().isin(["true", "1"])
+    per = table.get(f"{Y}_drift_per_window")
+    size = f", mean drift {per[drifting].mean():+.3g} Pa over the window" if per is not None and drifting.any() else ""
+    return f" [{int(drifting.sum())} of {len(table)} windows drift (not stationary at this strain){size}]"
+
+
 def claim_flat(large: pd.DataFrame) -> tuple[str, str]:
     parts, verdicts = [], []
     for h, g in large.groupby(H):
@@ -234,7 +245,10 @@ def main() -> None:
                claim_thicker(large), claim_linear(load(args.fe3o4)),
                claim_optimum_shift(load(args.rate), "shear.rate_per_s", same=True),
                claim_optimum_shift(load(args.phi), "system.volume_fraction", same=False)]
-    for claim, (verdict, evidence) in zip(CLAIMS, results):
+    note = drift_note(large)
+    for k, (claim, (verdict, evidence)) in enumerate(zip(CLAIMS, results)):
+        if k < 2 and note:
+            evidence += note
         rows.append({"claim": claim, "verdict": verdict, "n_particles": n, "seeds": seeds, "evidence": evidence})
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
