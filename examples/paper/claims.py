@@ -45,7 +45,17 @@ def load(sweep: str | None) -> pd.DataFrame | None:
     if not path.exists():
         return None
     table = pd.read_csv(path)
-    return table[table["status"] == "completed"].copy()
+    table = table[table["status"] == "completed"].copy()
+    if "system.n_particles" not in table.columns and "key" in table.columns:
+        # N from each run's resolved scene when the matrix takes it from its base scene
+        import tomllib  # noqa: PLC0415
+
+        def n_of(key: str) -> int | None:
+            scene = Path(sweep) / "runs" / key / "scene.toml"
+            return tomllib.loads(scene.read_text())["system"]["n_particles"] if scene.exists() else None
+
+        table["system.n_particles"] = [n_of(k) for k in table["key"]]
+    return table
 
 
 def seed_means(table: pd.DataFrame, by: list[str], y: str = Y) -> pd.DataFrame:
@@ -73,7 +83,7 @@ def welch(a: np.ndarray, b: np.ndarray) -> float:
 
 
 def sizes(table: pd.DataFrame) -> tuple[str, str]:
-    n = sorted(set(table.get("system.n_particles", pd.Series(["?"])).astype(str)))
+    n = sorted(set(table.get("system.n_particles", pd.Series(["?"])).dropna().astype(int).astype(str)))
     seeds = table.groupby([c for c in (MU, H) if c in table.columns]).size() if SEED in table.columns else None
     return "/".join(n), (f"{int(seeds.min())}" if seeds is not None and len(seeds) else "1")
 
@@ -124,9 +134,10 @@ def claim_optimum(large: pd.DataFrame) -> tuple[str, str]:
         rises = best["mean"] > ref["mean"] and p_rise < ALPHA
         falls = last[MU] != best[MU] and best["mean"] > last["mean"] and p_fall < ALPHA
         where = 2.0 <= best[MU] <= 2.75
+        fall = (f" and mu {last[MU]:g} {fmt(last['mean'], last['sem'])} (p = {p_fall:.2g})" if last[MU] != best[MU]
+                else " (the largest mu: no fall beyond it)")
         parts.append(f"H = {h:g} kA/m: largest above 1.5 at mu {best[MU]:g} ({fmt(best['mean'], best['sem'])}) vs "
-                     f"mu 1.5 {fmt(ref['mean'], ref['sem'])} (Welch p = {p_rise:.2g}) and mu {last[MU]:g} "
-                     f"{fmt(last['mean'], last['sem'])} (p = {p_fall:.2g})")
+                     f"mu 1.5 {fmt(ref['mean'], ref['sem'])} (Welch p = {p_rise:.2g})" + fall)
         if rises and falls and where:
             verdicts.append("reproduced")
         elif not rises and not (np.isfinite(p_rise) and p_rise < ALPHA):
@@ -235,6 +246,7 @@ def main() -> None:
     for name in ("large", "medium", "fe3o4", "rate", "phi"):
         ap.add_argument(f"--{name}")
     ap.add_argument("-o", "--output", default="examples/paper/results")
+    ap.add_argument("--conditions", default="", help="prefixed to the evidence of the claims the sweeps answer")
     args = ap.parse_args()
     large, medium = load(args.large), load(args.medium)
     if large is None:
@@ -249,6 +261,8 @@ def main() -> None:
     for k, (claim, (verdict, evidence)) in enumerate(zip(CLAIMS, results)):
         if k < 2 and note:
             evidence += note
+        if args.conditions and not evidence.startswith("the ") and "not been run" not in evidence:
+            evidence = f"{args.conditions}: {evidence}"
         rows.append({"claim": claim, "verdict": verdict, "n_particles": n, "seeds": seeds, "evidence": evidence})
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)

@@ -243,7 +243,9 @@ def sweep_figure(
                                              else f"{a} ({n} values)" for a, n in averaged.items())
                 if averaged else "nothing averaged (one run per point)")
     lines = ["fixed: " + (", ".join(condition(k, v) for k, v in shown.items()) or "-"), avg_text + "; " + out.error_bar]
-    wrapped = [w for line in lines for w in textwrap.wrap(line, width=int(95 * ncols ** 0.8))]
+    # Characters per caption line: the figure's width (5.2 in per panel column) in 8 pt text,
+    # about 4.6 pt per character, so no line runs past the right edge.
+    wrapped = [w for line in lines for w in textwrap.wrap(line, width=int(5.2 * ncols * 72 / 4.6))]
     out.caption = "\n".join(lines)
     fig.text(0.01, 0.01, "\n".join(wrapped), fontsize=8, va="bottom", ha="left")
     out.caption_lines = len(wrapped)

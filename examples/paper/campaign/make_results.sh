@@ -40,4 +40,4 @@ PY
 args=(--large "$lf")
 [ -d "$sweeps/medium-friction" ] && { mrlammps analyze "$sweeps/medium-friction" >/dev/null; args+=(--medium "$sweeps/medium-friction"); }
 [ -d "$sweeps/fe3o4" ] && args+=(--fe3o4 "$sweeps/fe3o4")
-python "$here/claims.py" "${args[@]}" -o "$out"
+python "$here/claims.py" "${args[@]}" -o "$out" --conditions "${CONDITIONS:-default model (rotation overdamped, accumulated spring, no rolling resistance), Froehlich-Kennelly chi0 = 10.5, strain 5, averaged over 25-50 ms}"
