@@ -265,20 +265,17 @@ def _size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def _run_with_dump(run_dir: Path) -> str | None:
+def _require_dump(run_dir: Path) -> None:
+    """UsageError (one line, rc 2) unless ``run_dir`` holds a run's dump."""
     if not (run_dir / "dump.lammpstrj").exists():
-        return f"{run_dir} has no dump.lammpstrj (not a run directory, or run.dump_frames = 0)"
-    return None
+        raise UsageError(f"{run_dir} has no dump.lammpstrj (not a run directory, or run.dump_frames = 0)")
 
 
 def cmd_snapshot(args) -> int:
     from mrlammps.analyses.snapshots import SnapshotError, snapshot  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
-    problem = _run_with_dump(run_dir)
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
-        return 2
+    _require_dump(run_dir)
     time_s = _parse_time_s(args.time) if args.time is not None else None  # UsageError: rc 2
     try:
         path = snapshot(run_dir, frame=args.frame, out_png=args.output, time_s=time_s, renderer=args.renderer,
@@ -294,10 +291,7 @@ def cmd_movie(args) -> int:
     from mrlammps.analyses.snapshots import SnapshotError, movie  # noqa: PLC0415
 
     run_dir = Path(args.run_dir)
-    problem = _run_with_dump(run_dir)
-    if problem:
-        print(f"error: {problem}", file=sys.stderr)
-        return 2
+    _require_dump(run_dir)
     if not 0.1 <= args.fps <= 60:
         print(f"error: --fps {args.fps}: must be 0.1..60 frames per second", file=sys.stderr)
         return 2
