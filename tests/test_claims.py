@@ -58,3 +58,31 @@ def test_missing_studies_are_inconclusive_with_a_reason():
     verdict, evidence = claims.claim_linear(None)
     assert verdict == "inconclusive" and "not been run" in evidence
     assert claims.claim_plates(table(paper_curve), None)[0] == "inconclusive"
+
+
+def test_variants_get_their_own_verdicts_beside_the_default_models():
+    default = table(lambda mu: 300.0)  # flat: claim 2 refuted for the default model
+    rising = table(paper_curve)
+    rising["kinetics.rotation"], rising["friction.rolling_mu"] = "none", 0.0
+    rolled = table(lambda mu: 300.0)
+    rolled["kinetics.rotation"], rolled["friction.rolling_mu"] = "overdamped", rolled["friction.mu"]
+    variants = claims.by_variant(pd.concat([rising, rolled], ignore_index=True))
+    assert set(variants) == {"rotation none", "rotation overdamped + rolling resistance (rolling_mu = mu)"}
+    verdict, evidence = claims.with_variants(claims.claim_optimum(default), claims.claim_optimum, variants)
+    assert verdict == "refuted"
+    assert "[variant rotation none, 2000 spheres, 3 seeds: reproduced;" in evidence
+    assert "[variant rotation overdamped + rolling resistance (rolling_mu = mu), 2000 spheres, 3 seeds: refuted;" in evidence
+
+
+def test_two_mu_values_are_compared_by_welch_and_fields_are_never_pooled():
+    two = table(lambda mu: 300.0)
+    two = two[two["friction.mu"].isin([0.5, 1.5])]
+    verdict, evidence = claims.claim_flat(two)
+    assert verdict == "reproduced" and "Welch t over mu" in evidence
+    # plates at one field, chains at the other: the claim is decided per field, not on the pooled mean
+    t = table(lambda mu: 300.0, fields=(34.0, 171.0))
+    plate = np.where(t["field.H_kA_per_m"] == 34.0, 0.9, 0.1)
+    t = t.assign(structure_frac_plate=plate, structure_frac_chain=1 - plate)
+    verdict, evidence = claims.claim_plates(t, None)
+    assert verdict == "refuted"
+    assert "H = 34 kA/m: reproduced" in evidence and "H = 171 kA/m: refuted" in evidence

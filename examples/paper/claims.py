@@ -1,7 +1,7 @@
 """The paper's qualitative claims against the campaign's tables (issue 10): claims.csv.
 
     python examples/paper/claims.py --large SWEEP [--medium SWEEP] [--fe3o4 SWEEP]
-        [--rate SWEEP] [--phi SWEEP] -o examples/paper/results/
+        [--variants SWEEP] [--rate SWEEP] [--phi SWEEP] -o examples/paper/results/
 
 Each SWEEP is a sweep directory (results.csv, with structure_* columns after
 `mrlammps analyze SWEEP`). Every verdict rests on the runs' seeds as replicates: per
@@ -9,6 +9,11 @@ condition the mean over seeds and its between-seed standard error; a claim of "n
 or of a trend is decided by a test on the seeds' values (one-way ANOVA, Welch t), at the
 5 % level. A claim whose runs are missing is `inconclusive` with the reason. The columns:
 claim, verdict (reproduced / refuted / inconclusive), n_particles, seeds, evidence.
+
+The verdict is the default model's (--large, --medium, --fe3o4). With --variants (a sweep
+over kinetics.rotation / friction.rolling_mu, campaign/model_variants.toml) claims 1-3 and
+5 are tested again per model variant, and the evidence ends with each variant's verdict
+and numbers, so a reader sees which model choice, if any, brings a claim back.
 """
 
 from __future__ import annotations
@@ -38,7 +43,13 @@ CLAIMS = [
 ]
 
 
+CONDITION_COLUMNS = ("system.n_particles", "field.H_kA_per_m", "friction.mu", "kinetics.rotation",
+                     "friction.rolling_mu", "shear.rate_per_s", "system.volume_fraction")
+
+
 def load(sweep: str | None) -> pd.DataFrame | None:
+    """The completed runs of a sweep; a condition the matrix does not vary (and so has no
+    column) is read from each run's resolved scene, defaults included."""
     if not sweep:
         return None
     path = Path(sweep) / "results.csv"
@@ -46,15 +57,14 @@ def load(sweep: str | None) -> pd.DataFrame | None:
         return None
     table = pd.read_csv(path)
     table = table[table["status"] == "completed"].copy()
-    if "system.n_particles" not in table.columns and "key" in table.columns:
-        # N from each run's resolved scene when the matrix takes it from its base scene
-        import tomllib  # noqa: PLC0415
+    missing = [c for c in CONDITION_COLUMNS if c not in table.columns]
+    if missing and "key" in table.columns and len(table):
+        from mrlammps import load_run  # noqa: PLC0415
 
-        def n_of(key: str) -> int | None:
-            scene = Path(sweep) / "runs" / key / "scene.toml"
-            return tomllib.loads(scene.read_text())["system"]["n_particles"] if scene.exists() else None
-
-        table["system.n_particles"] = [n_of(k) for k in table["key"]]
+        scenes = [load_run(Path(sweep) / "runs" / k).scene for k in table["key"]]
+        for column in missing:
+            section, name = column.split(".")
+            table[column] = [getattr(getattr(sc, section), name) for sc in scenes]
     return table
 
 
@@ -104,15 +114,17 @@ def claim_flat(large: pd.DataFrame) -> tuple[str, str]:
     for h, g in large.groupby(H):
         g = g[(g[MU] >= 0.2) & (g[MU] <= 1.5)]
         means = seed_means(g, [MU])
-        if len(means) < 3 or (means["n"] < 2).any():
-            parts.append(f"H = {h:g} kA/m: fewer than 3 mu values with 2+ seeds")
+        if len(means) < 2 or (means["n"] < 2).any():
+            parts.append(f"H = {h:g} kA/m: fewer than 2 mu values with 2+ seeds")
             verdicts.append("inconclusive")
             continue
-        p = float(stats.f_oneway(*means["values"]).pvalue)
+        # one-way ANOVA over the mu values (Welch's t when there are only two)
+        p = (float(stats.f_oneway(*means["values"]).pvalue) if len(means) > 2
+             else welch(*means["values"]))
         spread = (means["mean"].max() - means["mean"].min()) / means["mean"].mean()
         parts.append(f"H = {h:g} kA/m: " + ", ".join(f"mu {r[MU]:g}: {fmt(r['mean'], r['sem'])}"
                                                      for _, r in means.iterrows())
-                     + f"; ANOVA over mu p = {p:.2g}, range {100 * spread:.1f} % of the mean")
+                     + f"; {'ANOVA' if len(means) > 2 else 'Welch t'} over mu p = {p:.2g}, range {100 * spread:.1f} % of the mean")
         verdicts.append("reproduced" if p > ALPHA else "refuted")
     return _combine(verdicts), "; ".join(parts)
 
@@ -147,6 +159,20 @@ def claim_optimum(large: pd.DataFrame) -> tuple[str, str]:
     return _combine(verdicts), "; ".join(parts)
 
 
+def per_field(claim):
+    """The claim tested at each field on its own (no silent average over fields): the
+    verdicts combined, the evidence prefixed by the field."""
+    def test(table: pd.DataFrame) -> tuple[str, str]:
+        if H not in table.columns or table[H].nunique() <= 1:
+            verdict, evidence = claim(table)
+            h = f"H = {table[H].iloc[0]:g} kA/m: " if H in table.columns and len(table) else ""
+            return verdict, h + evidence
+        results = [(h, claim(g)) for h, g in table.groupby(H)]
+        return (_combine([v for _, (v, _) in results]),
+                "; ".join(f"H = {h:g} kA/m: {v}: {ev}" for h, (v, ev) in results))
+    return test
+
+
 def claim_share(large: pd.DataFrame) -> tuple[str, str]:
     cols = [c for c in ("magnetic", "vdw", "normal", "tangential") if f"tau_plate_{c}_Pa" in large.columns]
     share = large[f"tau_plate_tangential_Pa"] / large[Y]
@@ -162,11 +188,16 @@ def claim_share(large: pd.DataFrame) -> tuple[str, str]:
 
 
 def claim_plates(large: pd.DataFrame, medium: pd.DataFrame | None) -> tuple[str, str]:
-    table = pd.concat([t for t in (large, medium) if t is not None])
+    return per_field(_plates)(pd.concat([t for t in (large, medium) if t is not None], ignore_index=True))
+
+
+def _plates(table: pd.DataFrame) -> tuple[str, str]:
     col = "structure_frac_plate"
     if col not in table.columns:
         return "inconclusive", "no structure columns (run `mrlammps analyze` on the sweeps)"
-    low = table[(table[MU] >= 0.2) & (table[MU] <= 0.5)]
+    low = table[(table[MU] >= 0.2) & (table[MU] <= 0.5) & table[col].notna()]
+    if len(low) < 2:
+        return "inconclusive", "fewer than 2 analysed runs at mu 0.2-0.5 (run `mrlammps analyze` on the sweeps)"
     classes = [c for c in table.columns if c.startswith("structure_frac_") and c not in
                ("structure_frac_percolating",)]
     fr = low[classes].mean()
@@ -181,7 +212,10 @@ def claim_thicker(large: pd.DataFrame) -> tuple[str, str]:
     need = ("structure_thickness_d", "structure_mean_abs_dip_deg")
     if not all(c in large.columns for c in need):
         return "inconclusive", "no structure columns (run `mrlammps analyze` on the sweeps)"
+    large = large.dropna(subset=list(need))
     lo, hi = large[large[MU] <= 0.5], large[large[MU] > 1.5]
+    if len(lo) < 2 or len(hi) < 2:
+        return "inconclusive", "fewer than 2 analysed runs at mu <= 0.5 or at mu > 1.5"
     out, signs = [], []
     for c in need:
         a, b = lo[c].dropna().to_numpy(), hi[c].dropna().to_numpy()
@@ -233,6 +267,38 @@ def claim_optimum_shift(table: pd.DataFrame | None, by: str, same: bool) -> tupl
     return ("reproduced" if opt[hi][0] < opt[lo][0] else "refuted"), ev
 
 
+ROTATION, ROLLING = "kinetics.rotation", "friction.rolling_mu"
+
+
+def variant_label(row: pd.Series) -> str:
+    """A model variant named by what differs from the default model."""
+    rotation = row.get(ROTATION, "overdamped")
+    rolling = float(row.get(ROLLING, 0.0) or 0.0)
+    if rolling > 0:
+        same = math.isclose(rolling, float(row[MU]))
+        return f"rotation {rotation} + rolling resistance ({'rolling_mu = mu' if same else f'rolling_mu {rolling:g}'})"
+    return f"rotation {rotation}"
+
+
+def by_variant(variants: pd.DataFrame | None) -> dict[str, pd.DataFrame]:
+    if variants is None or not len(variants):
+        return {}
+    labels = variants.apply(variant_label, axis=1)
+    return {name: g for name, g in variants.groupby(labels, sort=True)}
+
+
+def with_variants(result: tuple[str, str], claim, variants: dict[str, pd.DataFrame]) -> tuple[str, str]:
+    """The default model's verdict, its evidence, then each variant's verdict and evidence."""
+    verdict, evidence = result
+    if not variants:
+        return verdict, evidence
+    extra = []
+    for name, table in variants.items():
+        v, ev = claim(table)
+        extra.append(f"[variant {name}, {sizes(table)[0]} spheres, {sizes(table)[1]} seeds: {v}; {ev}]")
+    return verdict, f"default model: {evidence} " + " ".join(extra)
+
+
 def _combine(verdicts: list[str]) -> str:
     if verdicts and all(v == "reproduced" for v in verdicts):
         return "reproduced"
@@ -243,7 +309,7 @@ def _combine(verdicts: list[str]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for name in ("large", "medium", "fe3o4", "rate", "phi"):
+    for name in ("large", "medium", "fe3o4", "variants", "rate", "phi"):
         ap.add_argument(f"--{name}")
     ap.add_argument("-o", "--output", default="examples/paper/results")
     ap.add_argument("--conditions", default="", help="prefixed to the evidence of the claims the sweeps answer")
@@ -253,8 +319,14 @@ def main() -> None:
         raise SystemExit("error: --large SWEEP (with results.csv) is required")
     n, seeds = sizes(large)
     rows = []
-    results = [claim_flat(large), claim_optimum(large), claim_share(large), claim_plates(large, medium),
-               claim_thicker(large), claim_linear(load(args.fe3o4)),
+    variants = by_variant(load(args.variants))
+    # claim 1 over 0.2 <= mu <= 1.5 takes the medium-friction runs too (same model, same field)
+    low = pd.concat([t for t in (large, medium) if t is not None], ignore_index=True)
+    share, thicker = per_field(claim_share), per_field(claim_thicker)
+    results = [with_variants(claim_flat(low), claim_flat, variants),
+               with_variants(claim_optimum(large), claim_optimum, variants),
+               with_variants(share(low), share, variants), claim_plates(large, medium),
+               with_variants(thicker(large), thicker, variants), claim_linear(load(args.fe3o4)),
                claim_optimum_shift(load(args.rate), "shear.rate_per_s", same=True),
                claim_optimum_shift(load(args.phi), "system.volume_fraction", same=False)]
     note = drift_note(large)

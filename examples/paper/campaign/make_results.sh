@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # From finished (or partly finished) campaign sweeps to examples/paper/results/: tables,
 # figures and claims.csv. Usage: bash examples/paper/campaign/make_results.sh SWEEPS_DIR
-# (SWEEPS_DIR holds large-friction/ and, where run, medium-friction/, fe3o4/).
+# (SWEEPS_DIR holds large-friction/ and, where run, medium-friction/, fe3o4/, model-variants/,
+# rate/, phi/).
 set -euo pipefail
 sweeps=${1:?usage: make_results.sh SWEEPS_DIR}
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -37,7 +38,40 @@ for h in sorted({r[0] for r in runs}):
         subprocess.run(["mrlammps", "snapshot", str(d), "--renderer", "matplotlib", "-o", str(png)], check=True,
                        stdout=subprocess.DEVNULL)
 PY
+# The other sweeps, where run: their tables and the figures a referee reads.
+sweep_tables() {  # NAME DIR: analyse, table, optima
+    mrlammps analyze "$2" >/dev/null
+    mrlammps results "$2" > "$out/$1_results.txt" || true
+    cp "$2/results.csv" "$out/$1_results.csv"
+    [ -f "$2/optima.csv" ] && cp "$2/optima.csv" "$out/$1_optima.csv" || true
+}
 args=(--large "$lf")
-[ -d "$sweeps/medium-friction" ] && { mrlammps analyze "$sweeps/medium-friction" >/dev/null; args+=(--medium "$sweeps/medium-friction"); }
-[ -d "$sweeps/fe3o4" ] && args+=(--fe3o4 "$sweeps/fe3o4")
+mf="$sweeps/medium-friction"
+if [ -d "$mf" ]; then
+    sweep_tables medium_friction "$mf"
+    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa structure_frac_plate; do
+        mrlammps plot "$mf" --x friction.mu --y "$y" -o "$out/figures/medium-$y-vs-mu.png" >/dev/null
+    done
+    args+=(--medium "$mf")
+fi
+fe="$sweeps/fe3o4"
+if [ -d "$fe" ]; then
+    sweep_tables fe3o4_field_sweep "$fe"
+    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_paper_total_Pa structure_frac_plate; do
+        mrlammps plot "$fe" --x field.H_kA_per_m --y "$y" -o "$out/figures/fe3o4-$y-vs-H.png" >/dev/null
+    done
+    args+=(--fe3o4 "$fe")
+fi
+mv="$sweeps/model-variants"
+if [ -d "$mv" ]; then
+    sweep_tables model_variants "$mv"
+    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa tau_paper_total_Pa \
+             structure_mean_abs_dip_deg structure_frac_plate structure_thickness_d; do
+        mrlammps plot "$mv" --x friction.mu --group kinetics.rotation --y "$y" -o "$out/figures/variants-$y-vs-mu.png" >/dev/null
+    done
+    args+=(--variants "$mv")
+fi
+for name in rate phi; do
+    [ -d "$sweeps/$name" ] && { sweep_tables "$name" "$sweeps/$name"; args+=("--$name" "$sweeps/$name"); }
+done
 python "$here/claims.py" "${args[@]}" -o "$out" --conditions "${CONDITIONS:-default model (rotation overdamped, accumulated spring, no rolling resistance), Froehlich-Kennelly chi0 = 10.5, strain 5, averaged over 25-50 ms}"
