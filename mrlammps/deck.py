@@ -32,6 +32,10 @@ DUMP_NEVER = 2**31 - 1
 MAX_RUN_STEPS = 2**31 - 1
 # Fewest samples in the averaging window that give a blocked standard error (results.MIN_BLOCKS).
 MIN_WINDOW_SAMPLES = 8
+# Oscillatory shear: stress samples per period (the sample interval divides the period, so the
+# samples fall on the same phases in every cycle; 64 resolve the first harmonic and show the
+# shape of a nonlinear Lissajous loop).
+OSCILLATORY_SAMPLES_PER_PERIOD = 64
 
 # The LAMMPS sub-style names of each contribution (DIPOLE_STYLES, VDW_STYLE, CONTACT_STYLE,
 # CONTACT_STYLE_PLUGIN) and the vdW table (VDW_TABLE_FILE, TABLE_POINTS) live in mrlammps.physics.
@@ -65,6 +69,16 @@ class Deck:
     every_steps: int = 1  # K of pair mr/dipole (multiple time stepping)
     dump_every_samples: int = 0  # a dump frame every this many samples (0: no dump)
     physics: list[Contribution] = field(default_factory=list)  # the contributions, in deck order (mrlammps.physics)
+
+    @property
+    def oscillatory(self) -> bool:
+        return self.scene.shear.oscillatory
+
+    def run_start_command(self) -> str:
+        """Issued before every `run` of an oscillatory deck: fix deform's variable style
+        restarts from the current tilt at each run, so its tilt increment is counted from the
+        time the run starts (empty for steady shear)."""
+        return _runtime().oscillation_run_start() if self.oscillatory else ""
 
     def timestep_command(self, dt_s: float) -> str:
         """The LAMMPS command that sets the time step to ``dt_s`` seconds (between runs)."""
@@ -150,10 +164,22 @@ def check_sampling(scene: Scene, dt_s: float, total_steps: int, sample_every: in
         )
 
 
+def oscillatory_timestep(scene: Scene, ts: TimestepChoice) -> TimestepChoice:
+    """Oscillatory shear: the time step shrunk so that a whole number of steps makes one
+    sample interval (period / OSCILLATORY_SAMPLES_PER_PERIOD), hence a whole number per
+    period. The bounds already use the peak rate (scene.Shear: rate_per_s = gamma0 omega)."""
+    interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
+    dt = interval / max(1, math.ceil(interval / ts.dt_s - 1e-9))
+    return TimestepChoice(dt_s=dt, bound_s=ts.bound_s, limited_by=ts.limited_by, bounds_s=ts.bounds_s)
+
+
 def _schedule(scene: Scene, dt_s: float) -> tuple[int, int, int]:
     """(total steps, steps between samples, steps between dump frames (0: none)) of a fixed dt."""
     total_steps = max(1, math.ceil(scene.run.time_s / dt_s - 1e-9))
     sample_every = scene.run.sample_every_steps or max(1, total_steps // TARGET_SAMPLES)
+    if scene.shear.oscillatory:  # dt divides the sample interval (oscillatory_timestep)
+        interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
+        sample_every = max(1, round(interval / dt_s))
     dump_every = 0
     if scene.run.dump_frames:
         dump_every = max(sample_every, (total_steps // scene.run.dump_frames) // sample_every * sample_every)
@@ -230,11 +256,34 @@ def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contri
         "standalone_thermo_every": sample_every if adaptive else None,
         "standalone_dump_every": dump_every if (adaptive and dump_every) else None,
         "dump_file": DUMP_FILE,
+        "oscillation": _oscillation_context(scene, dv),
         **_ABSENT,
     }
     for c in physics:
         context.update(c.context())
     return context
+
+
+def _oscillation_context(scene: Scene, dv: Derived) -> dict[str, str] | None:
+    """Numbers of the oscillatory deformation in reduced units (docs/model.md, "Oscillatory
+    shear"): the xz tilt xz(t) = A sin(omega t) with A = gamma0 L_z, its rate at the middle of
+    the current step, A omega cos(omega (t - dt/2)) (what moves the atoms during the step, so
+    the affine displacement matches the tilt increment to (omega dt)^2 / 24), and the same
+    rate per unit height (the flow gradient, for the no-plugin route's atom variables)."""
+    shear = scene.shear
+    if not shear.oscillatory:
+        return None
+    omega = shear.angular_frequency * dv.time_unit
+    amplitude = float(shear.strain_amplitude) * dv.box_edge_red
+    return {
+        "amplitude": _num(amplitude),
+        "omega": _num(omega),
+        "rate_amplitude": _num(amplitude * omega),
+        "gradient_amplitude": _num(float(shear.strain_amplitude) * omega),
+        "period": _num(shear.period_s / dv.time_unit),
+        "gamma0": f"{float(shear.strain_amplitude):.6g}",
+        "frequency_Hz": f"{float(shear.frequency_Hz):.6g}",
+    }
 
 
 def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -> Deck:
@@ -245,6 +294,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     [0, L)^3, instead of random insertion (tests, prepared configurations)."""
     dv = derive(scene)
     ts = choose_timestep(scene, dv)
+    if scene.shear.oscillatory:
+        ts = oscillatory_timestep(scene, ts)
     total_steps, sample_every, dump_every = _schedule(scene, ts.dt_s)
     use_plugin = plugin_path is not None
     # The adaptive step resets dt between runs, which LAMMPS's fix move (the no-plugin route) refuses.

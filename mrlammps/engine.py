@@ -53,8 +53,10 @@ class RunOutcome:
     precision: dict[str, Any] | None = None  # run.target_sem_percent: what the extension reached
 
 
-def timeseries_columns(contributions: list[str]) -> list[str]:
-    cols = ["step", "time_s", "strain", "dt_s"]
+def timeseries_columns(contributions: list[str], oscillatory: bool = False) -> list[str]:
+    # oscillatory shear adds the imposed rate gamma0 omega cos(omega t) (the Lissajous plot's
+    # second axis); "strain" is then gamma0 sin(omega t), the box tilt / L_z
+    cols = ["step", "time_s", "strain", "dt_s"] + (["strain_rate_per_s"] if oscillatory else [])
     for kind in stress.STRESS_KINDS:
         cols += [f"tau_{kind}_{c}_Pa" for c in contributions] + [f"tau_{kind}_total_Pa"]
     cols += ["W_xx_total_Pa", "W_yy_total_Pa", "W_zz_total_Pa"]
@@ -171,6 +173,10 @@ class Sampler:
         boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
         lx, ly, lz = (boxhi[k] - boxlo[k] for k in range(3))
         step = int(lmp.get_thermo("step"))
+        # The tilt strain of the last step, which its forces did not see (LAMMPS-NOTES: the
+        # one-step lag); read by the contributions that recompute pairs from positions.
+        t_now = step * self.deck.timestep.dt_s if time_s is None else time_s
+        self.last_step_strain = scene.shear.strain_increment(t_now, dt_s) if step > 0 else 0.0
         frame = SampleFrame(np.asarray(boxlo), lx, ly, lz, xy, xz, yz, step, dt_s)
         readings = {id(c): c.read(self, lmp, frame) for c in sorted(self.deck.physics, key=lambda c: not c.read_first)}
         tensors = {label: t for c in self.deck.physics for label, t in readings[id(c)].tensors.items()}
@@ -181,9 +187,11 @@ class Sampler:
         row: dict[str, float] = {
             "step": step,
             "time_s": time_s,
-            "strain": scene.shear.rate_per_s * time_s,
+            "strain": scene.shear.strain_at(time_s),
             "dt_s": dt_s,  # of the step that ended here (the adaptive step changes it between samples)
         }
+        if scene.shear.oscillatory:
+            row["strain_rate_per_s"] = scene.shear.rate_at(time_s)
         for kind in stress.STRESS_KINDS:
             total = 0.0
             for c in contributions:
@@ -280,7 +288,7 @@ def run_deck(
     A scene that cannot run on K ranks raises ParallelUnsupported before any command runs."""
     run_dir = Path(run_dir)
     body = deck.body_in(run_dir)  # file names absolute: the working directory is never changed
-    columns = timeseries_columns(deck.contributions)
+    columns = timeseries_columns(deck.contributions, deck.oscillatory)
     n = deck.scene.system.n_particles
     rows: list[dict[str, float]] = []
     start = time.perf_counter()
@@ -437,6 +445,8 @@ def _run_interval(lmp, deck: Deck, induction, steps_done: int, n_steps: int) -> 
             _refresh_induction(induction, lmp, steps_done)
         boundary = min(target, (steps_done // induction.every + 1) * induction.every) if induction else target
         try:
+            if deck.oscillatory:
+                lmp.command(deck.run_start_command())
             lmp.command(f"run {boundary - steps_done} post no")
         except KeyboardInterrupt:
             return int(lmp.get_thermo("step")), "interrupted"

@@ -237,8 +237,102 @@ class Fluid(_Section):
     viscosity_Pa_s: float = Field(0.1, gt=1e-5, le=1e3, description="carrier liquid viscosity eta, Pa s")
 
 
+# Oscillatory shear (docs/model.md, "Oscillatory shear"): the largest strain amplitude taken.
+# Beyond a few strain units a "cycle" is a long steady-shear reversal rather than an
+# oscillation test; the box flips (strain 0.5) are handled, so this is a sanity bound only.
+MAX_STRAIN_AMPLITUDE = 10.0
+MAX_SHEAR_RATE_PER_S = 1e5
+
+
 class Shear(_Section):
-    rate_per_s: float = Field(100.0, ge=0.0, le=1e5, description="shear rate gdot, 1/s (flow x, gradient z)")
+    """Simple shear, flow x, gradient z: steady (``rate_per_s``) or oscillatory,
+    strain gamma(t) = strain_amplitude sin(2 pi frequency_Hz t), whose peak rate
+    gamma0 * 2 pi f then *is* ``rate_per_s`` (set from them; see _oscillation)."""
+
+    mode: Literal["steady", "oscillatory"] = Field(
+        "steady", description="steady: constant rate_per_s; oscillatory: gamma0 sin(omega t)"
+    )
+    rate_per_s: float = Field(100.0, ge=0.0, le=MAX_SHEAR_RATE_PER_S,
+                              description="shear rate gdot, 1/s (flow x, gradient z); oscillatory: the peak rate")
+    strain_amplitude: float | None = Field(
+        None, gt=0.0, le=MAX_STRAIN_AMPLITUDE, description="oscillatory: strain amplitude gamma0 (required)"
+    )
+    frequency_Hz: float | None = Field(
+        None, gt=0.0, le=1e5, description="oscillatory: frequency f, Hz (omega = 2 pi f; required)"
+    )
+    periods: int | None = Field(
+        None, ge=1, le=100_000, description="oscillatory: run length in periods (sets run.time_s = periods / f)"
+    )
+
+    @model_validator(mode="before")
+    @classmethod
+    def _oscillation(cls, data: Any) -> Any:
+        # In oscillatory mode the rate is not a free field: it is the peak rate gamma0 omega,
+        # so that everything that reads shear.rate_per_s (time-step bounds, the viscous force
+        # scale, tables) sees the largest rate of the cycle. A given value is replaced (the
+        # bundled default scene carries rate_per_s = 100); the run's notes say so.
+        if isinstance(data, dict) and data.get("mode") == "oscillatory":
+            amp, freq = data.get("strain_amplitude"), data.get("frequency_Hz")
+            if all(isinstance(v, (int, float)) and not isinstance(v, bool) and v > 0 for v in (amp, freq)):
+                peak = float(amp) * 2 * math.pi * float(freq)
+                if peak <= MAX_SHEAR_RATE_PER_S:
+                    data = {**data, "rate_per_s": peak}
+        return data
+
+    @model_validator(mode="after")
+    def _mode_parameters(self) -> "Shear":
+        problems = []
+        names = ("strain_amplitude", "frequency_Hz", "periods")
+        if self.mode == "steady":
+            for name in names:
+                if getattr(self, name) is not None:
+                    problems.append(f"shear.{name} = {getattr(self, name)!r} applies only to shear.mode = "
+                                    "'oscillatory' (now 'steady'); remove it or select that mode")
+        else:
+            for name in names[:2]:
+                if getattr(self, name) is None:
+                    problems.append(f"shear.{name} is required for shear.mode = 'oscillatory'")
+            if not problems and self.strain_amplitude * self.angular_frequency > MAX_SHEAR_RATE_PER_S:
+                problems.append(
+                    f"shear.strain_amplitude x 2 pi shear.frequency_Hz = peak rate "
+                    f"{self.strain_amplitude * self.angular_frequency:.4g} 1/s exceeds {MAX_SHEAR_RATE_PER_S:g} 1/s: "
+                    "lower the amplitude or the frequency"
+                )
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @property
+    def oscillatory(self) -> bool:
+        return self.mode == "oscillatory"
+
+    @property
+    def angular_frequency(self) -> float:
+        """omega = 2 pi f, rad/s (oscillatory mode)."""
+        return 2 * math.pi * float(self.frequency_Hz)
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / float(self.frequency_Hz)
+
+    def strain_at(self, time_s: float) -> float:
+        """The imposed strain at time t: gdot t (steady) or gamma0 sin(omega t)."""
+        if self.oscillatory:
+            return float(self.strain_amplitude) * math.sin(self.angular_frequency * time_s)
+        return self.rate_per_s * time_s
+
+    def rate_at(self, time_s: float) -> float:
+        """The imposed shear rate at time t, 1/s: gdot, or gamma0 omega cos(omega t)."""
+        if self.oscillatory:
+            return float(self.strain_amplitude) * self.angular_frequency * math.cos(self.angular_frequency * time_s)
+        return self.rate_per_s
+
+    def strain_increment(self, time_s: float, dt_s: float) -> float:
+        """The strain the box gained in the step of length dt_s that ended at time_s (the
+        tilt increment the forces of that step did not see; LAMMPS-NOTES, the one-step lag)."""
+        if not self.oscillatory:
+            return self.rate_per_s * dt_s
+        return self.strain_at(time_s) - self.strain_at(time_s - dt_s)
 
 
 class System(_Section):
@@ -371,6 +465,7 @@ class Scene(_Section):
                 f"system.volume_fraction = {self.system.volume_fraction}: random insertion without "
                 f"overlap cannot reach it; allowed range (0, {MAX_INSERTABLE_VOLUME_FRACTION}]"
             )
+        problems += _oscillation_checks(self)
         if self.run.max_time_s is not None and self.run.target_sem_percent is None:
             problems.append("run.max_time_s is the cap of run.target_sem_percent: set the target, or unset max_time_s")
         if self.run.max_time_s is not None and self.run.max_time_s < self.run.time_s:
@@ -452,7 +547,41 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("friction", "twisting_stiffness"): None,
     ("run", "target_sem_percent"): None,
     ("run", "max_time_s"): None,
+    ("shear", "mode"): "steady",
+    ("shear", "strain_amplitude"): None,
+    ("shear", "frequency_Hz"): None,
+    ("shear", "periods"): None,
 }
+
+
+def _oscillation_checks(scene: "Scene") -> list[str]:
+    """Oscillatory shear against the rest of the scene: shear.periods sets run.time_s (the
+    run length in periods); the run must hold at least one whole period; the sampling is
+    fixed by the period (deck.OSCILLATORY_SAMPLES_PER_PERIOD), so run.sample_every_steps is
+    refused; no precision extension (it would end off a whole period)."""
+    shear, run = scene.shear, scene.run
+    if not shear.oscillatory:
+        return []
+    problems = []
+    if shear.periods is not None:
+        time_s = shear.periods * shear.period_s
+        if time_s > 100.0:
+            return [f"shear.periods = {shear.periods} at {shear.frequency_Hz:g} Hz is {time_s:.4g} s, above the "
+                    "longest run.time_s (100 s)"]
+        run.__dict__["time_s"] = time_s  # the run length in periods (a given run.time_s is replaced)
+    if run.time_s < shear.period_s * (1 - 1e-9):
+        problems.append(
+            f"run.time_s = {run.time_s:g} s is shorter than one period of shear.frequency_Hz = "
+            f"{shear.frequency_Hz:g} Hz ({shear.period_s:.4g} s): the G', G'' analysis needs whole periods "
+            "after the first (set shear.periods >= 2)"
+        )
+    if run.sample_every_steps is not None:
+        problems.append("run.sample_every_steps: oscillatory shear samples a fixed number of times per period; "
+                        "remove it")
+    if run.target_sem_percent is not None:
+        problems.append("run.target_sem_percent: not available with oscillatory shear (the run ends on a whole "
+                        "period); use shear.periods")
+    return problems
 
 # Options named in docs/model.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {

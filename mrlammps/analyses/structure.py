@@ -667,7 +667,7 @@ def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONT
                 if frame64 is not None:
                     _, box_lines, columns, data = frame64
                     plate = plate_stress_per_atom(columns, data, box_lines, st, scene, contributions,
-                                                  scene.shear.rate_per_s * dt_of(st))
+                                                  scene.shear.strain_increment(time_of(st), dt_of(st)))
                 if plate is not None:
                     lx, ly, lz = dump_box(box_lines)[1][:3]
                     for name in CLASSES:

@@ -83,9 +83,8 @@ class Dipoles(Contribution):
             mu = sampler.gather(lmp, "mu")
             # Forces of the last step saw the tilt before fix deform's end-of-step update.
             # (At step 0 the forces come from setup, with the current tilt.)
-            gdot_dt = sampler.gdot_red * frame.dt_s / self.dv.time_unit  # tilt strain of the last step
-            shear = self.scene.shear.rate_per_s > 0
-            xz_forces = frame.xz - gdot_dt * frame.lz if (shear and frame.step > 0) else frame.xz
+            # tilt strain of the last step (steady: gdot dt; oscillatory: the increment of gamma(t))
+            xz_forces = frame.xz - sampler.last_step_strain * frame.lz
             tensor = stress.native_dipole_tensor(
                 self.style, x - np.asarray(frame.boxlo), mu, (frame.lx, frame.ly, frame.lz, frame.xy, xz_forces, frame.yz),
                 self.scene.dipole.cutoff_d, frame.volume,

@@ -2,7 +2,7 @@
    with multibody correction, and a compute exposing its full 3x3 virial.
 
    Styles (LAMMPS reduced units, atom_style hybrid sphere dipole):
-     fix ID group mr/overdamped XI XIR ROT          ROT = overdamped | none
+     fix ID group mr/overdamped XI XIR ROT [xz_rate v_NAME]   ROT = overdamped | none
      pair_style mr/dipole CUTOFF [every K]           K = 1..100 (multiple time stepping)
      pair_coeff * * CM [CUTOFF]                      CM = 0 | 1
      compute ID all mr/dipole/virial                 global vector of 9
@@ -21,16 +21,20 @@
 #include "error.h"
 #include "fix.h"
 #include "force.h"
+#include "input.h"
 #include "lammps.h"
 #include "memory.h"
+#include "modify.h"
 #include "neigh_list.h"
 #include "neighbor.h"
 #include "pair.h"
 #include "update.h"
 #include "utils.h"
+#include "variable.h"
 
 #include <cmath>
 #include <cstring>
+#include <string>
 #include <mpi.h>
 
 #include "mrlammps_plugin.h"
@@ -41,16 +45,29 @@ using namespace FixConst;
 namespace {
 
 /* ======================================================================
-   fix mr/overdamped XI XIR ROT
+   fix mr/overdamped XI XIR ROT [xz_rate v_NAME]
+
+   xz_rate v_NAME (oscillatory shear): the xz tilt rate d(xz)/dt is the
+   equal-style variable NAME, evaluated at the start of every step and written
+   into domain->h_rate[4] before the velocities are set. fix deform's variable
+   and wiggle styles zero h_rate[4] in init() (every `run`) and set it only at
+   the end of a step, so without this the first step of each run would see no
+   flow; written here it also gives the ghost-velocity shift across the sliding
+   boundary (comm, after initial_integrate) the rate of this step.
    ====================================================================== */
 
 class FixMrOverdamped : public Fix {
  public:
   FixMrOverdamped(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
-    if (narg != 6)
+    if (narg != 6 && !(narg == 8 && strcmp(arg[6], "xz_rate") == 0))
       error->all(FLERR, "Illegal fix mr/overdamped command: expected 'fix ID group "
-                        "mr/overdamped XI XIR overdamped|none'");
+                        "mr/overdamped XI XIR overdamped|none [xz_rate v_NAME]'");
+    if (narg == 8) {
+      if (strncmp(arg[7], "v_", 2) != 0)
+        error->all(FLERR, "Fix mr/overdamped xz_rate: expected v_NAME (got '{}')", arg[7]);
+      rate_name = &arg[7][2];
+    }
     xi = utils::numeric(FLERR, arg[3], false, lmp);
     xir = utils::numeric(FLERR, arg[4], false, lmp);
     if (!(xi > 0.0)) error->all(FLERR, "Fix mr/overdamped: XI must be > 0 (got {})", arg[3]);
@@ -71,6 +88,14 @@ class FixMrOverdamped : public Fix {
 
   void init() override
   {
+    rate_var = -1;
+    if (!rate_name.empty()) {
+      rate_var = input->variable->find(rate_name.c_str());
+      if (rate_var < 0)
+        error->all(FLERR, "Fix mr/overdamped xz_rate: variable {} does not exist", rate_name);
+      if (!input->variable->equalstyle(rate_var))
+        error->all(FLERR, "Fix mr/overdamped xz_rate: variable {} is not equal-style", rate_name);
+    }
     if (domain->deform_flag && !domain->deform_vremap)
       error->warning(FLERR, "Fix mr/overdamped adds the streaming velocity itself: "
                             "fix deform should use 'remap v', not 'remap x'");
@@ -86,7 +111,11 @@ class FixMrOverdamped : public Fix {
      atoms in the next step; the setup force evaluation itself saw the v/omega
      that moved the atoms into their current positions (as in a continuous run),
      because Fix::setup is called after it. */
-  void setup(int) override { set_velocities(); }
+  void setup(int) override
+  {
+    set_tilt_rate();
+    set_velocities();
+  }
 
   /* Explicit Euler: f (and torque) are from the force evaluation at the current
      positions; v and omega set here are the ones that move the atoms during this
@@ -94,6 +123,7 @@ class FixMrOverdamped : public Fix {
      integrates exactly the displacement the atoms made. */
   void initial_integrate(int) override
   {
+    set_tilt_rate();
     set_velocities();
     const double dt = update->dt;
     double **x = atom->x;
@@ -112,6 +142,16 @@ class FixMrOverdamped : public Fix {
  private:
   double xi, xir;
   int rotate;
+  std::string rate_name;
+  int rate_var = -1;
+
+  void set_tilt_rate()
+  {
+    if (rate_var < 0) return;
+    modify->clearstep_compute();
+    domain->h_rate[4] = input->variable->compute_equal(rate_var);
+    modify->addstep_compute(update->ntimestep + 1);
+  }
 
   void set_velocities()
   {
