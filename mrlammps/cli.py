@@ -252,6 +252,53 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def cmd_oscillatory(args) -> int:
+    """G', G'' and Lissajous figure of an oscillatory run; an amplitude sweep's table, figure
+    and end of the linear range (mrlammps.analyses.oscillatory)."""
+    from mrlammps.analyses.oscillatory import OscillatoryError, amplitude_sweep, analyze_oscillatory  # noqa: PLC0415
+    from mrlammps.record import RunRecord  # noqa: PLC0415
+
+    target = Path(args.run_dir)
+    if args.discard_periods < 0:
+        raise UsageError(f"--discard-periods {args.discard_periods}: allowed 0 or more")
+    try:
+        if (target / "sweep.json").exists():
+            table, linear = amplitude_sweep(target, args.column, args.discard_periods)
+            print(table[["strain_amplitude", "runs", "G1_Pa", "G1_sem_Pa", "G2_Pa", "G2_sem_Pa"]]
+                  .to_string(index=False, float_format=lambda v: f"{v:.4g}"))
+            end = linear["gamma_end"]
+            print(f"G' plateau {linear['plateau_G1_Pa']:.4g} Pa (the {linear['plateau_points']} smallest amplitudes); "
+                  + (f"linear range ends at gamma0 = {end:g} (G' below {linear['fraction']:.0%} of the plateau; "
+                     f"crossing interpolated at {linear['gamma_crossing']:.3g})" if end is not None
+                     else f"G' stays above {linear['fraction']:.0%} of the plateau at every amplitude"))
+            print(f"{target}: amplitude_sweep.csv, amplitude_sweep.png (and oscillatory.csv, lissajous.png per run)")
+            return 0
+        if not RunRecord.exists(target):
+            raise UsageError(f"{target} is neither a run directory nor a sweep directory")
+        summary = _run_summary(target)
+        r = analyze_oscillatory(target, args.column, args.discard_periods)
+    except OscillatoryError as exc:
+        raise UsageError(str(exc)) from None
+    note = _failure_note(summary, f"the run {target}")
+    if note:
+        print(note)
+    print(f"G' = {r['G1_Pa']:.4g} ± {r['G1_sem_Pa']:.2g} Pa, G'' = {r['G2_Pa']:.4g} ± {r['G2_sem_Pa']:.2g} Pa "
+          f"(tan delta {r['tan_delta']:.3g}; {r['n_periods']} periods, {r['error_method']}; "
+          f"the solvent adds {r['solvent_G2_Pa']:.3g} Pa to G'')")
+    print(f"{target}: oscillatory.csv, lissajous.png")
+    return 0
+
+
+def _add_oscillatory_parser(sub) -> None:
+    p = sub.add_parser("oscillatory", help="G', G'' and Lissajous plot of an oscillatory run, or an amplitude sweep",
+                       epilog="example:\n  mrlammps oscillatory runs/osc          (or a sweep over shear.strain_amplitude)")
+    p.add_argument("run_dir", help="an oscillatory run directory or a sweep directory")
+    p.add_argument("--column", default="tau_plate_total_Pa", help="stress column (default tau_plate_total_Pa)")
+    p.add_argument("--discard-periods", type=int, default=1, metavar="N",
+                   help="periods discarded as start-up before the fit (default 1)")
+    p.set_defaults(func=cmd_oscillatory)
+
+
 MIN_SIZE = (400, 200)  # smaller, the matplotlib titles and legend leave no room for the views
 
 
@@ -626,6 +673,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-j", "--jobs", type=int)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_study)
+
+    _add_oscillatory_parser(sub)
 
     p = sub.add_parser("validate", help="check a scene file; list every problem",
                        epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")

@@ -379,6 +379,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
             **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
+        **_startup_section(scene, frame, reached),
         "units": {
             "length_m": deck.derived.length_unit,
             "force_N": deck.derived.force_unit,
@@ -413,8 +414,25 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
     return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
 
 
+def _startup_section(scene: Scene, frame: pd.DataFrame, reached: float) -> dict[str, Any]:
+    """{"startup": the stress overshoot of start-up} for a steady-shear run that reached its
+    averaging window (mrlammps.record.startup), else nothing."""
+    from mrlammps.record.startup import startup_overshoot  # noqa: PLC0415
+
+    if scene.shear.oscillatory or scene.shear.rate_per_s <= 0 or frame.empty or reached <= scene.average_from:
+        return {}
+    found = startup_overshoot(frame["time_s"], frame["strain"], frame[HEADLINE], scene.average_from)
+    return {"startup": {**found, "stress": HEADLINE}} if found else {}
+
+
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:
     notes = [plugin_note]
+    if scene.shear.oscillatory:
+        notes.append(
+            f"oscillatory shear: gamma(t) = {scene.shear.strain_amplitude:g} sin(2 pi {scene.shear.frequency_Hz:g} Hz t); "
+            f"shear.rate_per_s is the peak rate gamma0 omega = {scene.shear.rate_per_s:.4g} 1/s (set from them); "
+            "the steady_state means average over the cycles: G', G'' from `mrlammps oscillatory RUN_DIR`"
+        )
     # each contribution's notes (mrlammps.physics), in the order the summary has always had
     for kind in (VanDerWaals, Dipoles, Contacts):
         notes += [n for c in deck.physics if isinstance(c, kind) for n in c.notes(deck)]
@@ -455,6 +473,10 @@ def report(result: RunResult) -> str:
            else f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})")
         + (f", dipoles every {s['timestep']['dipole_every_steps']} steps" if s["timestep"].get("dipole_every_steps", 1) > 1 else "")
     )
+    st = s.get("startup")
+    if st:
+        lines.append(f"start-up: peak {st['stress'].removesuffix('_Pa')} {st['startup_peak_Pa']:.4g} Pa at strain "
+                     f"{st['startup_peak_strain']:.3g}, {st['overshoot_ratio']:.3g} x the steady mean")
     p = s.get("precision")
     if p:
         lines.append(

@@ -75,3 +75,167 @@ def test_free_spheres_follow_the_oscillating_box_plugin(tmp_path, plugin_path):
 def test_free_spheres_follow_the_oscillating_box_native(tmp_path):
     scene = scene_with(FREE)
     _affine_check(tmp_path, scene, False)
+
+
+def test_the_oscillatory_command_on_a_run_and_its_bad_inputs(tmp_path, plugin_path, capsys):
+    """A real (tiny) oscillatory run through `mrlammps oscillatory`: the files are written,
+    and free spheres carry no particle stress; a steady run and a bad option exit with 2."""
+    from mrlammps.cli import main
+    from mrlammps.simulation import run_scene
+
+    scene = scene_with({**FREE, "shear": {**OSC, "periods": 3}, "run": {"dump_frames": 0}})
+    run_scene(scene, tmp_path / "osc", plugin_path=plugin_path, positions_d=_free_positions(scene)[0])
+    assert main(["oscillatory", str(tmp_path / "osc")]) == 0
+    row = pd.read_csv(tmp_path / "osc" / "oscillatory.csv").iloc[0]
+    assert row["n_periods"] == 2 and row["n_samples"] == 128  # 64 samples per period, first discarded
+    assert row["G1_Pa"] == 0 and row["G2_Pa"] == 0
+    assert row["solvent_G2_Pa"] == pytest.approx(0.1 * 2 * math.pi * 50.0)
+    assert (tmp_path / "osc" / "lissajous.png").stat().st_size > 10_000
+    assert main(["oscillatory", str(tmp_path / "osc"), "--discard-periods", "5"]) == 2
+    assert "fewer than one whole period" in capsys.readouterr().err
+    steady = scene_with({"system": {"n_particles": 3, "volume_fraction": 0.002}, "shear": {"rate_per_s": 100.0},
+                         "run": {"time_s": 2e-4}})
+    run_scene(steady, tmp_path / "steady", plugin_path=plugin_path, positions_d=_free_positions(steady)[0])
+    assert main(["oscillatory", str(tmp_path / "steady")]) == 2
+    assert "steady-shear run" in capsys.readouterr().err
+    # a steady run's summary carries its start-up section (the osc run's does not)
+    from mrlammps.record import RunRecord
+    assert RunRecord.load(tmp_path / "steady").summary["startup"]["stress"] == "tau_plate_total_Pa"
+    assert "startup" not in RunRecord.load(tmp_path / "osc").summary
+
+
+def test_oscillatory_scene_options_and_their_errors():
+    scene = load_scene(overrides=['shear.mode="oscillatory"', "shear.strain_amplitude=0.05",
+                                  "shear.frequency_Hz=10", "shear.periods=3"])
+    assert scene.shear.rate_per_s == pytest.approx(0.05 * 2 * math.pi * 10)  # the peak rate, set from them
+    assert scene.run.time_s == pytest.approx(0.3)  # three periods (the default scene's 0.03 s is replaced)
+    # a steady scene's hash is unchanged by the new (default) fields
+    assert load_scene().content_hash() == "6330d3a318ed8987"
+    cases = {
+        ("shear.strain_amplitude=0.1",): "applies only to shear.mode = 'oscillatory'",
+        ('shear.mode="oscillatory"', "shear.frequency_Hz=5"): "shear.strain_amplitude is required",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=0", "shear.frequency_Hz=5"): "greater than 0",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=11", "shear.frequency_Hz=5"): "less than or equal to 10",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=1", "shear.frequency_Hz=-5"): "greater than 0",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=5", "shear.frequency_Hz=5000"): "exceeds 100000 1/s",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=1", "shear.frequency_Hz=1"): "shorter than one period",
+        ('shear.mode="oscillatory"', "shear.strain_amplitude=1", "shear.frequency_Hz=100",
+         "run.sample_every_steps=10"): "samples a fixed number of times per period",
+    }
+    for overrides, message in cases.items():
+        with pytest.raises(SceneError) as err:
+            load_scene(overrides=list(overrides))
+        assert message in str(err.value), (overrides, str(err.value))
+
+
+def test_oscillatory_sampling_divides_the_period():
+    from mrlammps.deck import OSCILLATORY_SAMPLES_PER_PERIOD, build_deck
+
+    scene = load_scene(overrides=['shear.mode="oscillatory"', "shear.strain_amplitude=2.0",
+                                  "shear.frequency_Hz=40", "shear.periods=2"])
+    deck = build_deck(scene, None if False else "/nonexistent/plugin.so")
+    period = 1 / 40
+    assert deck.sample_interval_s * OSCILLATORY_SAMPLES_PER_PERIOD == pytest.approx(period, rel=1e-12)
+    steps_per_period = period / deck.timestep.dt_s
+    assert steps_per_period == pytest.approx(round(steps_per_period), abs=1e-6)
+    # the time-step bounds see the peak rate gamma0 omega (here the strain-per-step bound)
+    assert deck.timestep.bounds_s["shear strain per step"] == pytest.approx(1e-3 / (2.0 * 2 * math.pi * 40))
+    assert deck.timestep.dt_s <= min(deck.timestep.bounds_s.values()) * (1 + 1e-12)
+    assert "fix             shear all deform 1 xz variable v_mr_dtilt v_mr_tilt_rate remap v" in deck.text
+    assert "xz_rate v_mr_tilt_rate" in deck.text
+
+
+# ---------------------------------------------------------------- the first harmonic
+F_HZ, GAMMA0 = 7.0, 0.05
+OMEGA = 2 * math.pi * F_HZ
+
+
+def _series(periods=6, per_period=64):
+    t = np.arange(periods * per_period + 1) / (per_period * F_HZ)
+    return t, GAMMA0 * np.sin(OMEGA * t), GAMMA0 * OMEGA * np.cos(OMEGA * t)
+
+
+def test_elastic_and_viscous_constructed_responses():
+    from mrlammps.analyses.oscillatory import first_harmonic
+
+    t, gamma, rate = _series()
+    elastic = first_harmonic(t, 250.0 * gamma + 3.0, GAMMA0, F_HZ)
+    assert elastic["G1_Pa"] == pytest.approx(250.0, rel=1e-2)
+    assert abs(elastic["G2_Pa"]) < 1e-2 * 250.0
+    assert elastic["offset_Pa"] == pytest.approx(3.0)
+    assert elastic["n_periods"] == 5  # first period discarded
+    eta = 0.8
+    viscous = first_harmonic(t, eta * rate, GAMMA0, F_HZ)
+    assert viscous["G2_Pa"] == pytest.approx(eta * OMEGA, rel=1e-2)
+    assert abs(viscous["G1_Pa"]) < 1e-2 * eta * OMEGA
+    assert viscous["phase_deg"] == pytest.approx(90.0, abs=0.5)
+    # a third harmonic (a nonlinear loop) does not leak into the first over whole periods
+    nonlinear = first_harmonic(t, 250.0 * gamma + 40.0 * np.sin(3 * OMEGA * t), GAMMA0, F_HZ)
+    assert nonlinear["G1_Pa"] == pytest.approx(250.0, rel=1e-6)
+
+
+def test_noisy_responses_fall_within_the_stated_errors():
+    from mrlammps.analyses.oscillatory import first_harmonic
+
+    rng = np.random.default_rng(7)
+    t, gamma, rate = _series(periods=7)
+    g1, g2 = 120.0, 45.0
+    clean = g1 * gamma + g2 * rate / OMEGA
+    inside = {"G1": 0, "G2": 0}
+    trials = 200
+    for _ in range(trials):
+        r = first_harmonic(t, clean + rng.normal(0, 2.0, t.size), GAMMA0, F_HZ)
+        assert "between-period" in r["error_method"]
+        inside["G1"] += abs(r["G1_Pa"] - g1) < 2 * r["G1_sem_Pa"]
+        inside["G2"] += abs(r["G2_Pa"] - g2) < 2 * r["G2_sem_Pa"]
+    # two standard errors (t distribution on 5 degrees of freedom: 90 % coverage)
+    assert inside["G1"] / trials > 0.82 and inside["G2"] / trials > 0.82, inside
+    # the residual-based error of two periods agrees with the scatter: sigma sqrt(2/n) / gamma0
+    r = first_harmonic(t[: 3 * 64 + 1], (clean + rng.normal(0, 2.0, t.size))[: 3 * 64 + 1], GAMMA0, F_HZ)
+    assert "least-squares" in r["error_method"]
+    assert r["G1_sem_Pa"] == pytest.approx(2.0 * math.sqrt(2 / 128) / GAMMA0, rel=0.25)
+
+
+def test_linear_range_end_on_a_synthetic_amplitude_sweep():
+    from mrlammps.analyses.oscillatory import linear_range_end
+
+    gamma_c = 0.04  # crossing between two grid amplitudes
+    amps = np.logspace(-3, 0, 13)
+    g = 1e3 / (1 + (amps / gamma_c) ** 2)  # 90 % of the plateau at gamma_c / 3
+    found = linear_range_end(amps[::-1], g[::-1])  # order does not matter
+    # the plateau is the mean of the two smallest amplitudes (0.2 % below G0 here)
+    assert found["plateau_G1_Pa"] == pytest.approx(np.mean(g[:2]))
+    assert found["plateau_G1_Pa"] == pytest.approx(1e3, rel=3e-3)
+    first_below = amps[np.nonzero(g < 0.9 * np.mean(g[:2]))[0][0]]
+    assert found["gamma_end"] == pytest.approx(first_below)
+    assert found["gamma_last_linear"] < gamma_c / 3 < found["gamma_end"]
+    assert found["gamma_crossing"] == pytest.approx(gamma_c / 3, rel=0.1)
+    flat = linear_range_end(amps, np.full_like(amps, 5.0))
+    assert flat["gamma_end"] is None
+
+
+# ---------------------------------------------------------------- start-up of steady shear
+def test_startup_overshoot_on_a_constructed_series():
+    from mrlammps.record.startup import startup_overshoot
+
+    rate = 100.0
+    t = np.linspace(0, 0.05, 401)
+    strain = rate * t
+    steady, peak_strain = 40.0, 0.6
+    # rises, overshoots to 1.5 x steady at strain 0.6, relaxes to steady
+    x = strain / peak_strain
+    tau = steady * (1 - np.exp(-4 * x)) + 0.5 * steady * x**2 * np.exp(2 * (1 - x)) / 1.0
+    # the constructed peak, on a fine grid
+    fine = np.linspace(0, 5, 200001)
+    f_tau = steady * (1 - np.exp(-4 * fine * 1)) + 0.5 * steady * fine**2 * np.exp(2 * (1 - fine))
+    true_peak, true_strain = f_tau.max(), fine[f_tau.argmax()] * peak_strain
+    found = startup_overshoot(t, strain, tau, average_from_s=0.025)
+    assert found["startup_peak_Pa"] == pytest.approx(true_peak, rel=1e-2)
+    assert found["startup_peak_strain"] == pytest.approx(true_strain, abs=2 * rate * (t[1] - t[0]))
+    assert found["startup_steady_Pa"] == pytest.approx(tau[t >= 0.025].mean())
+    assert found["overshoot_ratio"] == pytest.approx(true_peak / tau[t >= 0.025].mean(), rel=1e-2)
+    # with noise the smoothed peak stays near the true one (the raw maximum is biased up)
+    rng = np.random.default_rng(3)
+    noisy = startup_overshoot(t, strain, tau + rng.normal(0, 2.0, t.size), average_from_s=0.025)
+    assert noisy["startup_peak_Pa"] == pytest.approx(true_peak, abs=3.0)
+    assert startup_overshoot(t, strain, tau, average_from_s=1.0) is None

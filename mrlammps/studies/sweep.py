@@ -373,6 +373,9 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
                 for extra in STAT_COLUMNS:  # absent in summaries written before these statistics
                     if extra in stat:
                         row[f"{name}_{extra}"] = stat[extra]
+            for name, value in (s.get("startup") or {}).items():  # steady runs' start-up overshoot
+                if name.startswith(("startup_", "overshoot")):
+                    row[name] = value
             for name, value in ((s.get("structure") or {}).get("steady_state") or {}).items():
                 if isinstance(value, (int, float)) and name not in ("step", "time_s"):
                     row[f"structure_{name}"] = value
