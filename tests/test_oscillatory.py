@@ -239,3 +239,16 @@ def test_startup_overshoot_on_a_constructed_series():
     noisy = startup_overshoot(t, strain, tau + rng.normal(0, 2.0, t.size), average_from_s=0.025)
     assert noisy["startup_peak_Pa"] == pytest.approx(true_peak, abs=3.0)
     assert startup_overshoot(t, strain, tau, average_from_s=1.0) is None
+
+
+def test_the_oscillatory_examples_validate():
+    from pathlib import Path
+
+    from mrlammps.studies.sweep import expand, load_matrix
+
+    folder = Path(__file__).resolve().parents[1] / "examples" / "oscillatory"
+    scene = load_scene(folder / "oscillatory.toml")
+    assert scene.shear.oscillatory and scene.run.time_s == pytest.approx(4 / 25)
+    specs = expand(load_matrix(folder / "amplitude_sweep.toml"))
+    amplitudes = sorted(s.scene_data["shear"]["strain_amplitude"] for s in specs)
+    assert amplitudes[0] == 0.005 and amplitudes[-1] == 0.5 and len(specs) == 7
