@@ -170,7 +170,7 @@ class FieldSpec(_Section):
     """The external field and the magnetization law (docs/model.md, "Magnetization laws")."""
 
     H_kA_per_m: float = Field(34.0, ge=0.0, le=5000.0, description="external field H along z, kA/m")
-    magnetization: Literal["saturated", "langevin", "linear", "frohlich-kennelly"] = Field(
+    magnetization: Literal["saturated", "langevin", "linear", "frohlich-kennelly", "table"] = Field(
         "saturated", description="law giving the moment from the field"
     )
     multibody_correction: bool = Field(
@@ -192,6 +192,11 @@ class FieldSpec(_Section):
     initial_susceptibility: float | None = Field(
         None, gt=0.0, le=1e6, description="frohlich-kennelly: initial susceptibility chi0 (required)"
     )
+    magnetization_table: str | None = Field(
+        None, min_length=1, max_length=4096,
+        description="table: CSV of a measured M(H), columns H_A_per_m, M_A_per_m (required; a relative "
+        "path is relative to the scene file)",
+    )
     induction_every_steps: int | None = Field(
         None, ge=1, le=10**7, description="mutual induction: steps between moment refreshes (default 10)"
     )
@@ -207,6 +212,7 @@ class FieldSpec(_Section):
             "particle_permeability": ("magnetization", "linear"),
             "fluid_permeability": ("magnetization", "linear"),
             "initial_susceptibility": ("magnetization", "frohlich-kennelly"),
+            "magnetization_table": ("magnetization", "table"),
             "induction_every_steps": ("mutual_induction", True),
             "induction_tolerance": ("mutual_induction", True),
         }
@@ -218,7 +224,8 @@ class FieldSpec(_Section):
                     f"field.{name} = {given!r} applies only to field.{switch} = {value!r} (now "
                     f"{getattr(self, switch)!r}); remove it or select that option"
                 )
-        required = {"linear": ["particle_permeability"], "frohlich-kennelly": ["initial_susceptibility"]}
+        required = {"linear": ["particle_permeability"], "frohlich-kennelly": ["initial_susceptibility"],
+                    "table": ["magnetization_table"]}
         for name in required.get(self.magnetization, []):
             if getattr(self, name) is None:
                 problems.append(f"field.{name} is required for field.magnetization = {self.magnetization!r}")
@@ -228,6 +235,10 @@ class FieldSpec(_Section):
                 f"field.particle_permeability = {self.particle_permeability!r} must exceed "
                 f"field.fluid_permeability = {mu_f!r} (magnetizable spheres: beta > 0)"
             )
+        if self.magnetization == "table" and self.magnetization_table is not None:
+            from mrlammps.magnetization import table_problems  # noqa: PLC0415
+
+            problems += table_problems(self.magnetization_table, self.H_kA_per_m * 1e3)
         if problems:
             raise ValueError("\n".join(problems))
         return self
@@ -439,6 +450,10 @@ class Scene(_Section):
         for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
             if data[section].get(key) == default:
                 del data[section][key]
+        if self.field.magnetization_table is not None:  # the table's content, not only its path
+            from mrlammps.magnetization import table_digest  # noqa: PLC0415
+
+            data["field"]["magnetization_table_sha256"] = table_digest(self.field.magnetization_table)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -452,7 +467,29 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("friction", "twisting_stiffness"): None,
     ("run", "target_sem_percent"): None,
     ("run", "max_time_s"): None,
+    ("field", "magnetization_table"): None,
 }
+
+# Scene fields holding a file path: relative paths are relative to the file that gives them
+# (the scene, the matrix), made absolute when it is read (resolve_scene_paths).
+PATH_FIELDS = (("field", "magnetization_table"),)
+
+
+def resolve_path_value(value: Any, base_dir: str | Path) -> Any:
+    """An absolute path for a relative path string ``value`` given in a file in ``base_dir``."""
+    if isinstance(value, str) and value and not Path(value).expanduser().is_absolute():
+        return str((Path(base_dir) / Path(value).expanduser()).resolve())
+    return str(Path(value).expanduser()) if isinstance(value, str) and value.startswith("~") else value
+
+
+def resolve_scene_paths(data: dict[str, Any], base_dir: str | Path) -> dict[str, Any]:
+    """``data`` with every path field (PATH_FIELDS) made absolute against ``base_dir``."""
+    data = copy.deepcopy(data)
+    for section, key in PATH_FIELDS:
+        node = data.get(section)
+        if isinstance(node, dict) and key in node:
+            node[key] = resolve_path_value(node[key], base_dir)
+    return data
 
 # Options named in docs/model.md that exist in the schema but are not implemented yet: refused.
 _UNIMPLEMENTED = {
@@ -574,5 +611,7 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
     """Read a TOML scene (or the bundled default) and apply ``--set`` overrides."""
     source = str(path) if path else "default scene"
     data = read_scene_dict(path or DEFAULT_SCENE)
+    data = resolve_scene_paths(data, Path(path).parent if path else Path.cwd())
     data = apply_overrides(data, overrides or [])
+    data = resolve_scene_paths(data, Path.cwd())  # a path given with --set: relative to here
     return scene_from_dict(data, source)

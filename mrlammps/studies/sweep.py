@@ -44,7 +44,8 @@ import pandas as pd
 from mrlammps import PHYSICS_VERSION
 from mrlammps.record import RunRecord, RunRecordError
 from mrlammps.fileio import atomic_write_text, atomic_write_with, dumps_toml, toml_value
-from mrlammps.scene import DEFAULT_SCENE, SceneError, apply_overrides, read_scene_dict, scene_from_dict
+from mrlammps.scene import (DEFAULT_SCENE, PATH_FIELDS, SceneError, apply_overrides, read_scene_dict,
+                            resolve_path_value, resolve_scene_paths, scene_from_dict)
 
 MANIFEST = "sweep.json"
 # Per observable, beside its mean and `_sem`, the results table holds these (see results.steady_state).
@@ -98,11 +99,16 @@ def load_matrix(path: str | Path) -> Matrix:
     if unknown:
         raise MatrixError(f"{path}: unknown top-level keys {sorted(unknown)} (allowed: name, base, set, axes, zip)")
     base_path = (path.parent / data["base"]) if "base" in data else DEFAULT_SCENE
-    base = read_scene_dict(base_path)
+    base = resolve_scene_paths(read_scene_dict(base_path), base_path.parent)
     overrides = [f"{k}={toml_value(v)}" for k, v in (data.get("set") or {}).items()]
-    base = apply_overrides(base, overrides)
+    base = resolve_scene_paths(apply_overrides(base, overrides), path.parent)
     axes = data.get("axes") or {}
     zips = data.get("zip") or []
+    paths = {".".join(f) for f in PATH_FIELDS}  # a path on an axis: relative to the matrix file
+    axes = {k: [resolve_path_value(v, path.parent) for v in vs] if k in paths and isinstance(vs, list) else vs
+            for k, vs in axes.items()}
+    zips = [{k: [resolve_path_value(v, path.parent) for v in vs] if k in paths and isinstance(vs, list) else vs
+             for k, vs in g.items()} for g in zips]
     for fname, values in axes.items():
         if not isinstance(values, list) or not values:
             raise MatrixError(f"{path}: axes.{fname!r} must be a non-empty list")
@@ -170,7 +176,8 @@ def expand(matrix: Matrix) -> list[RunSpec]:
             problems.extend(f"[{label or 'base'}] {p}" for p in exc.problems)
             continue
         resolved = scene.resolved()
-        key = run_key(resolved, fingerprint)
+        # a measured magnetization table: its content keys the run, not only its path
+        key = run_key(resolved, fingerprint + (scene.content_hash() if scene.field.magnetization_table else ""))
         if key in seen:
             continue
         seen.add(key)
