@@ -161,6 +161,24 @@ def moment_magnitude(scene: Scene) -> float:
     return float(magnetization(scene, scene.field.H_kA_per_m * 1e3))
 
 
+# Mason number (docs/model.md, "Mason number"): viscous over magnetic force. With the force
+# scale F0 = 3 mu0 m^2 / (4 pi d^4) and m = M pi d^3 / 6, the Stokes force 6 pi eta_f a^2 gdot
+# on a sphere of radius a = d/2 over F0 is 72 eta_f gdot / (mu0 M^2); for linear spheres
+# (M = 3 beta H) that is 8 eta_f gdot / (mu0 beta^2 H^2), the form of the MR literature.
+MASON_PREFACTOR = 72.0
+
+
+def mason_number(scene: Scene) -> float | None:
+    """Mn = 72 eta_f gdot / (mu0 M^2) (dimensionless) of the scene: eta_f the carrier liquid's
+    viscosity, gdot the shear rate, M the particle magnetization of the scene's law in the
+    external field (moment_magnitude; with mutual induction still the uniform-field value).
+    None when the spheres carry no moment (H = 0, Ms = 0): no magnetic force scale."""
+    M = moment_magnitude(scene) if scene.has_dipoles else 0.0
+    if M <= 0:
+        return None
+    return MASON_PREFACTOR * scene.fluid.viscosity_Pa_s * scene.shear.rate_per_s / (MU0 * M**2)
+
+
 @dataclass(frozen=True)
 class TimestepChoice:
     dt_s: float

@@ -26,6 +26,7 @@ from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_F
                            check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.physics import Contacts, Dipoles, VanDerWaals
+from mrlammps.model import mason_number
 from mrlammps.record import SUMMARY_FILE, RunRecord
 from mrlammps.record.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
@@ -363,6 +364,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         "error": outcome.error,
         "scene": scene.name,
         "scene_hash": scene.content_hash(),
+        "mason_number": mason_number(scene),  # docs/model.md, "Mason number"
         "contributions": deck.contributions,
         "headline": headline(stats) if reached >= scene.average_from else {},
         "averaging_window_s": [scene.average_from, reached],

@@ -374,6 +374,7 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
             prov = s.get("provenance", {})
             row["wall_s"] = prov.get("wall_s")
             row["steps_per_s"] = prov.get("steps_per_s")
+            row["mason_number"] = _mason_number(s, sweep_dir / run["dir"])
             for name, stat in (s.get("steady_state") or {}).items():
                 row[name] = stat["mean"]
                 row[f"{name}_sem"] = stat["sem"]
@@ -387,6 +388,20 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
             row["status"] = "pending"
         rows.append(row)
     return pd.DataFrame(rows)
+
+
+def _mason_number(summary: dict[str, Any], run_dir: Path) -> float | None:
+    """The run's Mason number (summary["mason_number"]); for a summary written before it was
+    recorded, computed from the run's resolved scene.toml (None if that is unreadable)."""
+    if "mason_number" in summary:
+        return summary["mason_number"]
+    from mrlammps.model import mason_number  # noqa: PLC0415
+    from mrlammps.scene import load_scene  # noqa: PLC0415
+
+    try:
+        return mason_number(load_scene(run_dir / "scene.toml"))
+    except (SceneError, OSError):
+        return None
 
 
 def write_results(sweep_dir: Path) -> pd.DataFrame:
