@@ -486,6 +486,30 @@ def cmd_study(args) -> int:
     return 0
 
 
+def cmd_flowcurve(args) -> int:
+    from mrlammps.studies.flowcurve import FlowCurveError, flow_curve_study  # noqa: PLC0415
+
+    try:
+        result = flow_curve_study(args.sweep_dir, args.output, y=args.y, model=args.model, data=args.data)
+    except FlowCurveError as exc:
+        raise UsageError(str(exc)) from None
+    print(result.text())
+    return 0
+
+
+def _add_flowcurve_parser(sub) -> None:
+    p = sub.add_parser("flowcurve", help="flow curves of a shear-rate sweep: Bingham/Casson/Herschel-Bulkley fits, "
+                       "yield stress against H, viscosity against the Mason number",
+                       epilog="example:\n  mrlammps flowcurve sweeps/fc --data rheometer.csv   (examples/flow_curve.toml)")
+    p.add_argument("sweep_dir", help="a sweep directory whose matrix has a shear.rate_per_s axis")
+    p.add_argument("--model", default="auto", choices=("auto", "bingham", "casson", "herschel-bulkley"),
+                   help="model for the yield stress against H (default auto: lowest AIC summed over the curves)")
+    p.add_argument("--data", help="rheometer CSV: shear_rate_1_per_s or H_kA_per_m, stress_Pa[, stress_err_Pa]")
+    p.add_argument("--y", default="tau_plate_total_Pa", help="results column (default tau_plate_total_Pa)")
+    p.add_argument("-o", "--output", help="output directory (default: the sweep directory)")
+    p.set_defaults(func=cmd_flowcurve)
+
+
 class _CommandParser(argparse.ArgumentParser):
     """A subcommand's parser: its epilog (the example) keeps its line breaks."""
 
@@ -627,6 +651,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_study)
 
+    _add_flowcurve_parser(sub)
     p = sub.add_parser("validate", help="check a scene file; list every problem",
                        epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")
     _scene_args(p)
