@@ -247,3 +247,14 @@ def test_cli_end_to_end_and_bad_input(tmp_path, capsys):
     proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "flowcurve", str(few)], capture_output=True, text=True)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert len(proc.stderr.strip().splitlines()) == 1 and "needs at least 3" in proc.stderr
+
+
+def test_the_example_matrix_is_a_flow_curve():
+    from mrlammps.studies.sweep import load_matrix
+
+    path = Path(__file__).resolve().parents[1] / "examples" / "flow_curve.toml"
+    matrix = load_matrix(path)
+    specs = expand(matrix)
+    assert len(specs) == 20 and "shear.rate_per_s" in matrix.axis_fields and "field.H_kA_per_m" in matrix.axis_fields
+    strains = {round(s.scene_data["shear"]["rate_per_s"] * s.scene_data["run"]["time_s"], 9) for s in specs}
+    assert strains == {2.0}  # the same strain at every rate

@@ -94,6 +94,7 @@ class Fit:
     n_points: int
     weighted: bool
     aic: float
+    aicc: float  # aic + 2k(k+1)/(n-k-1); inf when n <= k + 1
 
     @property
     def chi2_dof(self) -> float:
@@ -170,12 +171,11 @@ def fit_model(model: str, gdot, tau, sigma=None) -> Fit:
     else:
         chi2 = float(np.sum(resid**2))
         aic = n * math.log(max(chi2, 1e-300) / n) + 2 * k
-    # small-sample correction (AICc): few rates must not favour the extra parameter; with
-    # n = k + 1 points the model is fitted and reported but never chosen
-    aic += 2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else math.inf
+    # small-sample correction (AICc): few rates must not favour the extra parameter
+    aicc = aic + 2 * k * (k + 1) / (n - k - 1) if n - k - 1 > 0 else math.inf
     se = np.sqrt(np.clip(np.diag(pcov), 0, np.inf)) if np.isfinite(pcov).all() else np.full(k, np.nan)
     return Fit(model, dict(zip(spec.params, map(float, popt))), dict(zip(spec.params, map(float, se))),
-               chi2, n - k, n, s is not None, float(aic))
+               chi2, n - k, n, s is not None, float(aic), float(aicc))
 
 
 def fit_flow_curve(gdot, tau, sigma=None, models=MODELS) -> dict[str, Fit]:
@@ -184,9 +184,16 @@ def fit_flow_curve(gdot, tau, sigma=None, models=MODELS) -> dict[str, Fit]:
     return {m: fit_model(m, gdot, tau, sigma) for m in models if len(g) >= len(MODEL_DEFS[m].params) + 1}
 
 
-def choose_model(fits: dict[str, Fit]) -> str:
-    """The model of lowest AIC (fewer parameters first on a tie)."""
-    return min(fits, key=lambda m: (fits[m].aic, len(fits[m].params)))
+def choose_model(fits: dict[str, Fit] | list[dict[str, Fit]]) -> str:
+    """The model of lowest AICc (summed over the curves of a list), fewer parameters first on a
+    tie. A model with n = k + 1 points (AICc undefined) is not chosen; when that leaves none
+    (3 rates: both two-parameter models), the plain AIC decides between all."""
+    curves = [fits] if isinstance(fits, dict) else fits
+    models = [m for m in MODELS if all(m in f for f in curves)]
+    score = {m: sum(f[m].aicc for f in curves) for m in models}
+    if not any(math.isfinite(v) for v in score.values()):
+        score = {m: sum(f[m].aic for f in curves) for m in models}
+    return min(models, key=lambda m: (score[m], len(MODEL_DEFS[m].params)))
 
 
 @dataclass
@@ -379,7 +386,7 @@ def _fits_text(fits: pd.DataFrame) -> str:
         row.update({"model": r["model"] + (" *" if r["chosen"] else ""), "rates": r["n_rates"]})
         row["parameters"] = ", ".join(f"{p} = {r[p]:.4g} ± {r[f'{p}_se']:.2g}" for p in dict.fromkeys(names)
                                       if p in r and pd.notna(r[p]))
-        row.update({"chi2/dof": r["chi2_dof"], "AICc": r["aic"]})
+        row.update({"chi2/dof": r["chi2_dof"], "AIC": r["aic"], "AICc": r["aicc"]})
         rows.append(row)
     return pd.DataFrame(rows).to_string(index=False)
 
@@ -402,7 +409,10 @@ def _table(sweep_dir: Path, y: str) -> tuple[pd.DataFrame, list[str]]:
 
     if not (sweep_dir / MANIFEST).is_file():
         raise FlowCurveError(f"{sweep_dir} is not a sweep directory (no {MANIFEST}); give the -o of a sweep")
-    axes = json.loads((sweep_dir / MANIFEST).read_text()).get("axes", [])
+    manifest = json.loads((sweep_dir / MANIFEST).read_text())
+    axes = manifest.get("axes", [])
+    # fields zipped with the rate (run.time_s = strain / rate) move along the curve, not across curves
+    along = {f for d in manifest.get("definitions", []) for g in d.get("zips", []) if RATE in g for f in g}
     if RATE not in axes:
         raise FlowCurveError(f"{sweep_dir}: the matrix has no {RATE} axis (axes: {', '.join(axes) or 'none'}); "
                              "a flow curve needs a sweep over the shear rate")
@@ -416,7 +426,8 @@ def _table(sweep_dir: Path, y: str) -> tuple[pd.DataFrame, list[str]]:
     from mrlammps.studies.sweep import RUNS  # noqa: PLC0415
 
     done["eta_f_Pa_s"] = [_scene_value(sweep_dir / RUNS / k, "fluid", "viscosity_Pa_s") for k in done["key"]]
-    groups = [c for c in done.columns if "." in c and c not in (RATE, SEED) and done[c].astype(str).nunique() > 1]
+    groups = [c for c in done.columns if "." in c and c not in (RATE, SEED, *along)
+              and done[c].astype(str).nunique() > 1]
     return done, groups
 
 
@@ -457,13 +468,13 @@ def flow_curve_study(sweep_dir: str | Path, out_dir: str | Path | None = None, *
         for m, f in fits.items():
             row = {**where, "model": m, "chosen": m == best, "n_rates": f.n_points, "weighted": f.weighted,
                    "chi2": f.chi2 if f.weighted else float("nan"), "dof": f.dof, "chi2_dof": f.chi2_dof,
-                   "rss_Pa2": float("nan") if f.weighted else f.chi2, "aic": f.aic}
+                   "rss_Pa2": float("nan") if f.weighted else f.chi2, "aic": f.aic, "aicc": f.aicc}
             for p in f.params:
                 row[p], row[f"{p}_se"] = f.params[p], f.se[p]
             fit_rows.append(row)
     fits_df = pd.DataFrame(fit_rows)
     common = [m for m in MODELS if all(m in f for _, _, f in fitted)]
-    chosen = model if model != "auto" else min(common, key=lambda m: sum(f[m].aic for _, _, f in fitted))
+    chosen = model if model != "auto" else choose_model([f for _, _, f in fitted])
     if chosen not in common:
         raise FlowCurveError(f"--model {chosen}: needs at least {len(MODEL_DEFS[chosen].params) + 1} rates per curve")
 
@@ -622,7 +633,7 @@ def flow_curve_figure(run_dirs: list[Path], result: FlowCurveResult, fitted, gro
     kinds = sorted(set(c["error_source"].iloc[0] for _, c, _ in fitted))
     caption = [
         "fixed: " + (", ".join(shown) or "-"),
-        "points: seeds averaged; error bars: standard error " + " / ".join(kinds)
+        "points: seeds averaged (where a point has several); error bars: standard error " + " / ".join(kinds)
         + f"; curves: {result.model} fits (weighted by those errors); lines on the middle panel: tau_y = c H^alpha",
         f"right: eta_app = (tau + eta_f gdot) / gdot over eta_0 = {result.viscosity['eta_0_Pa_s'].iloc[0]:.4g} Pa s, "
         + result.viscosity["eta_0_source"].iloc[0],
