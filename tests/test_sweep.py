@@ -102,7 +102,9 @@ def test_kill_9_mid_sweep_then_resume(tmp_path):
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     proc = subprocess.Popen(cmd, env=env, start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     deadline = time.time() + 120
-    while time.time() < deadline and not (out.exists() and summary_mtimes(out)):
+    # the table is rewritten after each finished run; wait for it too (on a loaded machine it
+    # can lag the first summary by a second), so the kill tests a resume, not that race
+    while time.time() < deadline and not (out.exists() and summary_mtimes(out) and (out / "results.parquet").exists()):
         time.sleep(0.2)
     assert len(summary_mtimes(out)) >= 1, "no run finished in time"
     time.sleep(0.5)  # let the next run get going
