@@ -215,17 +215,19 @@ def _failure_note(summary: dict, who: str) -> str | None:
 
 
 def cmd_analyze(args) -> int:
-    from mrlammps.analyses.structure import analyze_and_record  # noqa: PLC0415
+    from mrlammps.analyses.structure import StructureAnalysis  # noqa: PLC0415
     from mrlammps.record import RunRecord  # noqa: PLC0415
 
     target = Path(args.run_dir)
+    # MDAnalysis's progress bar over the frames, on a terminal only (a log file gets none)
+    verbose = not args.quiet and sys.stderr.isatty()
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
         from mrlammps.studies.sweep import RUNS, run_status, write_results  # noqa: PLC0415
 
         done = 0
         for run_dir in sorted((target / RUNS).iterdir()):
             if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists():
-                analyze_and_record(run_dir)
+                StructureAnalysis(run_dir).run(verbose=verbose).record()
                 done += 1
         write_results(target)
         print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
@@ -234,7 +236,7 @@ def cmd_analyze(args) -> int:
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
         return 2
     summary = _run_summary(target)
-    frame = analyze_and_record(target)
+    frame = StructureAnalysis(target).run(verbose=verbose).record()
     note = _failure_note(summary, f"the run {target}")
     if note:
         print(note)
@@ -534,6 +536,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("analyze", help="microstructure of a run's (or every sweep run's) dumps",
                        epilog="example:\n  mrlammps analyze runs/a          (or a sweep directory: every run, then the table)")
     p.add_argument("run_dir", help="a run directory or a sweep directory")
+    p.add_argument("--quiet", action="store_true", help="no progress bar over the frames")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("snapshot", help="PNG of one dump frame: side and top views, spheres to scale, by cluster class",

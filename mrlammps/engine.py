@@ -23,6 +23,7 @@ import numpy as np
 from mrlammps import stress
 from mrlammps.deck import Deck, DeckError
 from mrlammps.lammps_loader import lammps_module, new_instance
+from mrlammps.record import Units
 from mrlammps.physics import SampleFrame, read_contacts  # noqa: F401  (read_contacts: its old import path)
 from mrlammps.stepping import TimeStepper
 
@@ -145,6 +146,7 @@ class Sampler:
     def __init__(self, deck: Deck):
         self.deck = deck
         self.dv = deck.derived
+        self.units = Units.of(deck.derived)  # the one conversion of reduced stress to Pa
         self.n = deck.scene.system.n_particles
         self.gdot_red = float(deck.context["shear_rate"])  # reduced shear rate: tilt strain per reduced time
         mod = lammps_module()
@@ -166,7 +168,7 @@ class Sampler:
         """One row at the current step. ``time_s``: the simulated time (default step x the
         deck's dt; the adaptive schedule passes its own); ``dt_s``: the last step's dt.
         Each physics contribution reads its own virial (mrlammps.physics); the contacts first."""
-        scene, dv = self.deck.scene, self.dv
+        scene = self.deck.scene
         dt_s = self.deck.timestep.dt_s if dt_s is None else dt_s
         boxlo, boxhi, xy, yz, xz, _, _ = lmp.extract_box()
         lx, ly, lz = (boxhi[k] - boxlo[k] for k in range(3))
@@ -176,7 +178,6 @@ class Sampler:
         tensors = {label: t for c in self.deck.physics for label, t in readings[id(c)].tensors.items()}
         contributions = self.deck.contributions
 
-        to_pa = dv.stress_unit
         time_s = step * self.deck.timestep.dt_s if time_s is None else time_s
         row: dict[str, float] = {
             "step": step,
@@ -187,13 +188,13 @@ class Sampler:
         for kind in stress.STRESS_KINDS:
             total = 0.0
             for c in contributions:
-                value = stress.shear_numbers(c, tensors[c])[kind] * to_pa
+                value = self.units.stress_to_Pa(stress.shear_numbers(c, tensors[c])[kind])
                 row[f"tau_{kind}_{c}_Pa"] = value
                 total += value
             row[f"tau_{kind}_total_Pa"] = total
         w_total = sum(tensors[c] for c in contributions)
         for a, axis in enumerate("xyz"):
-            row[f"W_{axis}{axis}_total_Pa"] = w_total[a, a] * to_pa
+            row[f"W_{axis}{axis}_total_Pa"] = self.units.stress_to_Pa(w_total[a, a])
         for c in self.deck.physics:  # magnetic energy, then contact number and largest overlap
             row.update(readings[id(c)].columns)
         return row

@@ -26,7 +26,7 @@ from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_F
                            check_sampling)
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.physics import Contacts, Dipoles, VanDerWaals
-from mrlammps.record import SUMMARY_FILE, RunRecord
+from mrlammps.record import SUMMARY_FILE, RunRecord, Units
 from mrlammps.record.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
 from mrlammps.fileio import atomic_write_text, dumps_toml
@@ -379,12 +379,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
             **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
-        "units": {
-            "length_m": deck.derived.length_unit,
-            "force_N": deck.derived.force_unit,
-            "time_s": deck.derived.time_unit,
-            "stress_Pa": deck.derived.stress_unit,
-        },
+        "units": Units.of(deck.derived).as_dict(),
         "derived": deck.derived.as_dict(),
         "provenance": {
             "mrlammps": __version__,

@@ -97,7 +97,7 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     from MDAnalysis.lib.mdamath import box_volume  # noqa: PLC0415
 
     run_dir = Path(run_dir)
-    stress_pa = RunRecord.load(run_dir).units.stress_Pa
+    units = RunRecord.load(run_dir).units
     time_of = step_times_s(run_dir)
     u = open_dump(run_dir)
     rows = []
@@ -105,7 +105,7 @@ def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
         volume = box_volume(ts.dimensions)
         sums = [float(np.sum(ts.data[col])) for col in STRESS_COLUMNS]
         row = {"step": int(ts.data["step"]), "time_s": time_of(int(ts.data["step"]))}
-        row.update({f"W_{c}_Pa": -s / volume * stress_pa for c, s in zip(COMPONENTS, sums)})
+        row.update({f"W_{c}_Pa": -units.per_atom_stress_to_Pa(s, volume) for c, s in zip(COMPONENTS, sums)})
         rows.append(row)
     return pd.DataFrame(rows)
 

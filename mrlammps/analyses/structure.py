@@ -28,9 +28,11 @@ the cluster's periodic dimensionality (``periodic_dim``; the rank-determination 
 0 finite, 1 a column spanning the box in one direction, 2 a sheet, 3 a network.
 ``percolating`` = periodic_dim > 0. Neighbour searches use one minimum image per pair, so
 r_max and the energy cut-off must not exceed half the box's smallest perpendicular width
-(``RDF`` raises; ``analyze_run`` skips g(r) then).
-- ``analyze_run(run_dir)`` -> DataFrame; writes structure.parquet, structure_summary.json,
-  structure.png. ``snapshot(run_dir, frame=-1, out_png=None)`` -> PNG path.
+(``RDF`` raises; ``StructureAnalysis`` skips g(r) then).
+- ``StructureAnalysis(run_dir, r_max=4, nbins=160, tol=0.05, energy_cutoff=4)``: the whole
+  per-frame table of a run (what ``mrlammps analyze`` and ``mrlammps study`` write);
+  ``.run(...)``, then ``.save()`` (structure.parquet, structure_summary.json, structure.png)
+  or ``.record()`` (also summary.json["structure"]). ``analyze_run(run_dir)`` = run + save. ``snapshot(run_dir, frame=-1, out_png=None)`` -> PNG path.
 - ``write_lammps_dump(path, frames)``: a minimal LAMMPS text dump (tests, benchmark).
 
 Cluster classes. l1 >= l2 >= l3 are the eigenvalues of the gyration tensor (d^2, positions
@@ -615,120 +617,176 @@ def write_lammps_dump(path, frames) -> Path:
 
 
 # ---------------------------------------------------------------------------- a run
+class StructureAnalysis(AnalysisBase):
+    """The microstructure of one run, frame by frame (MDAnalysis's AnalysisBase: ``run(start,
+    stop, step, frames, verbose)``; ``verbose=True`` shows its progress bar).
+
+        sa = StructureAnalysis("runs/a").run(verbose=True)
+        sa.results.frame       # one row per analysed dump frame (what structure.parquet holds)
+        sa.results.summary     # means over the second half of the frames (structure_summary.json)
+        sa.save()              # writes structure.parquet, structure_summary.json, structure.png
+        sa.record()            # save() and the summary stored under summary["structure"]
+
+    Per frame: step, time_s, contact number, clusters, class fractions, dip angles,
+    thickness (``frame_summary``); the shear stress carried by each cluster class,
+    tau_xz_<class>_Pa (stress/atom, symmetric) and the headline tau_plate_<class>_Pa (plus
+    the non-central dz F_x - dx F_z per atom, ``plate_stress_per_atom``); the magnetic energy
+    per particle in J (point dipoles within ``energy_cutoff`` d, and with -mu0 m H). g(r) of
+    the first, middle and last analysed frame (``results.g_r``), when ``r_max`` fits the box."""
+
+    def __init__(self, run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
+                 energy_cutoff: float = 4.0, **kwargs):
+        from mrlammps.analyses.dumps import open_dump  # noqa: PLC0415
+
+        self.run_dir = Path(run_dir)
+        self.universe = open_dump(self.run_dir)
+        super().__init__(self.universe.trajectory, **kwargs)
+        self.r_max, self.nbins, self.tol, self.energy_cutoff = r_max, nbins, tol, energy_cutoff
+        self.edges = np.linspace(0.0, r_max, nbins + 1)
+
+    def run(self, *args, **kwargs) -> "StructureAnalysis":
+        # the dump has no dt of its own (open_dump sets the run's): a harmless reader warning
+        with warnings.catch_warnings():
+            warnings.filterwarnings("ignore", message="Reader has no dt information")
+            return super().run(*args, **kwargs)
+
+    def _prepare(self):
+        from mrlammps.analyses.dumps import iter_frames, step_dt_s, step_times_s  # noqa: PLC0415
+
+        record = RunRecord.load(self.run_dir)
+        self._scene = record.scene
+        self._contributions = record.contributions
+        self._units = record.units
+        self._time_of = step_times_s(self.run_dir)
+        self._dt_of = step_dt_s(self.run_dir)  # the last step's dt at a frame (the adaptive step changes it)
+        # -mu0 m H per particle (J), as in the run's time series (0 for a summary without moments)
+        self._zeeman_J = zeeman_energy_J(float(record.derived.get("moment", 0.0)), self._scene.field.H_kA_per_m)
+        sliced = self._sliced_trajectory
+        frames = list(sliced.frames) if hasattr(sliced, "frames") else list(range(sliced.start, sliced.stop, sliced.step))
+        self._keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]}) if frames else []
+        self._full = iter_frames(self.run_dir / "dump.lammpstrj")  # float64 frames, in step with the Universe
+        self._rows, self._g_frames, self._sizes, self._dips = [], {}, [], []
+
+    def _single_frame(self):
+        ts = self._ts
+        dims = ts.dimensions
+        pos = self.universe.atoms.positions.astype(np.float64)
+        keep_g = ts.frame in self._keep_g
+        cut = max(1.0 + self.tol, self.energy_cutoff, self.r_max if keep_g else 0.0)
+        pairs, dr = pairs_within(pos, dims, cut)  # one neighbour search for contacts, energy and g(r)
+        near = np.einsum("pa,pa->p", dr, dr) < (1.0 + self.tol) ** 2 * 1.0000001
+        fc = frame_clusters(pos, dims, self.tol, pairs[near], dr[near])
+        st = int(ts.data["step"])
+        row = {"frame": ts.frame, "step": st, "time_s": self._time_of(st)}
+        row.update(frame_summary(fc))
+        if "c_atom_stress[5]" in ts.data:
+            row.update(self._class_stresses(ts, st, fc["clusters"]["class"][fc["labels"]]))
+        if all(k in ts.data for k in ("mux", "muy", "muz")):
+            e = dipole_energy_per_particle(pos, frame_moments(ts), dims, self.energy_cutoff, 0.0, pairs, dr)
+            row["magnetic_pair_energy_per_particle_J"] = e * self._units.energy_J
+            row["magnetic_energy_per_particle_J"] = e * self._units.energy_J + self._zeeman_J
+        self._rows.append(row)
+        cl = fc["clusters"]
+        self._sizes.append(cl["size"])
+        self._dips.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
+        if keep_g and self.r_max <= max_rdf_range(dims) + 1e-9:
+            g = rdf_counts(dr, self.edges)[0] / rdf_norm(len(pos), box_volume(dims), self.edges)
+            self._g_frames[ts.frame] = (self._time_of(st), g)
+
+    def _class_stresses(self, ts, step: int, atom_class: np.ndarray) -> dict[str, float]:
+        """Shear stress carried by each cluster class, Pa. tau_xz: per-atom stress/atom is
+        symmetric, so its xz entry splits the run's tau_xz_total_Pa. tau_plate = -W_zx:
+        stress/atom plus the dz F_x - dx F_z of the non-central contributions, per atom,
+        from the full-precision frame (``plate_stress_per_atom``)."""
+        s_xz = np.asarray(ts.data["c_atom_stress[5]"], dtype=float)
+        volume = box_volume(ts.dimensions)
+        out = {f"tau_xz_{name}_Pa": self._units.per_atom_stress_to_Pa(s_xz[atom_class == name].sum(), volume)
+               for name in CLASSES}
+        frame64 = next((f for f in self._full if f[0] == step), None)
+        if frame64 is None:
+            return out
+        _, box_lines, columns, data = frame64
+        plate = plate_stress_per_atom(columns, data, box_lines, step, self._scene, self._contributions,
+                                      self._scene.shear.rate_per_s * self._dt_of(step))
+        if plate is not None:
+            lx, ly, lz = dump_box(box_lines)[1][:3]
+            for name in CLASSES:
+                out[f"tau_plate_{name}_Pa"] = self._units.per_atom_stress_to_Pa(plate[atom_class == name].sum(),
+                                                                                 lx * ly * lz)
+        return out
+
+    def _conclude(self):
+        df = pd.DataFrame(self._rows)
+        self.results.frame = df
+        self.results.g_r = {"r_d": 0.5 * (self.edges[1:] + self.edges[:-1]), "frames": dict(self._g_frames)}
+        self.results.summary = self._steady_summary(df) if len(df) else {}
+
+    def _steady_summary(self, df: pd.DataFrame) -> dict:
+        half = df.iloc[len(df) // 2:]
+        h0 = len(df) // 2
+        dips = np.concatenate([d for d, _ in self._dips[h0:]])
+        dip_w = np.concatenate([w for _, w in self._dips[h0:]])
+        dist = size_distribution(self._sizes[h0:])
+        steady = {k: (float(half[k].mean()) if pd.api.types.is_numeric_dtype(half[k]) else None)
+                  for k in df.columns if k not in ("frame", "step")}
+        return {
+            "averaging_window_s": [float(half["time_s"].iloc[0]), float(half["time_s"].iloc[-1])],
+            "frames_averaged": int(len(half)),
+            "steady_state": steady,
+            "thresholds": {"contact_tol_d": self.tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_c1_d": THIN_D,
+                           "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
+            "definitions": DEFINITIONS,
+            "energy_cutoff_d": self.energy_cutoff,
+            "dip_distribution": {"edges_deg": list(DIP_BINS),
+                                 "clusters": list(np.histogram(dips, DIP_BINS)[0].astype(float)),
+                                 "particles": list(np.histogram(dips, DIP_BINS, weights=dip_w)[0])},
+            "cluster_size_distribution": {k: list(map(float, dist[k])) for k in dist.columns},
+            "g_r": {"r_d": list(self.results.g_r["r_d"]),
+                    **{f"t={t:.4g}s": list(g) for t, g in self._g_frames.values()}},
+        }
+
+    def save(self, plot: bool = True) -> pd.DataFrame:
+        """Write structure.parquet, structure_summary.json and (``plot``) structure.png into
+        the run directory; returns the per-frame table."""
+        df = self.results.frame
+        df.to_parquet(self.run_dir / "structure.parquet", index=False)
+        atomic_write_json(self.run_dir / "structure_summary.json", self.results.summary, default=float)
+        if plot:
+            _plot_structure(self.run_dir / "structure.png", df, self.edges, self._g_frames)
+        return df
+
+    def record(self, plot: bool = True) -> pd.DataFrame:
+        """``save``, and the structure summary stored under ``summary["structure"]`` in the
+        run's summary.json (what ``mrlammps analyze`` and ``mrlammps study`` do for each run)."""
+        df = self.save(plot=plot)
+        RunRecord.load(self.run_dir).attach_structure(read_structure_summary(self.run_dir))
+        return df
+
+
+DEFINITIONS = {
+    "periodic_dim": "rank of the lattice of image shifts of a cluster's cycles: 1 column, 2 sheet, 3 network",
+    "width": "w = sqrt(12 c + 1) spheres for a cross-section variance c (n for a row of n touching spheres)",
+    "thickness_d": "1 + 2 sqrt(c1 + c2) of the cross-section, size-weighted over chain and thick_chain clusters",
+    "plate_thickness_d": "1 + 2 sqrt(c2): across the plate (a sheet: along its normal), size-weighted",
+    "dip_deg": "atan2(e1_x, e1_z) of the long axis with e1_z >= 0 (a column: its period; a sheet: its "
+               "steepest in-plane direction); mean over clusters of size > 1",
+    "magnetic_energy_per_particle_J": "point dipoles within energy_cutoff_d, plus -mu0 m H",
+}
+
+
 def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
-                energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None) -> pd.DataFrame:
-    """One row per dump frame (step, time_s, contact number, clusters, class fractions,
-    dip angle, thickness, magnetic energy per particle in J); writes structure.parquet,
-    structure_summary.json (means over the second half of the frames) and structure.png."""
-    from mrlammps.analyses.dumps import iter_frames, open_dump, step_dt_s, step_times_s  # noqa: PLC0415
-    from mrlammps.scene import load_scene  # noqa: PLC0415
-
-    run_dir = Path(run_dir)
-    summary = RunRecord.load(run_dir).summary
-    scene = load_scene(run_dir / "scene.toml")
-    contributions = summary.get("contributions", [])
-    time_of = step_times_s(run_dir)
-    dt_of = step_dt_s(run_dir)  # the last step's dt at a frame (the adaptive step changes it)
-    energy_J = summary["units"]["force_N"] * summary["units"]["length_m"]
-    stress_Pa = summary["units"]["stress_Pa"]
-    # -mu0 m H per particle (J), as in the run's time series (0 for a summary without moments)
-    zeeman_J = zeeman_energy_J(float(summary.get("derived", {}).get("moment", 0.0)), scene.field.H_kA_per_m)
-    u = open_dump(run_dir)
-    n_frames = u.trajectory.n_frames
-    frames = list(range(0, n_frames, step or 1))
-    keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]})
-    edges = np.linspace(0.0, r_max, nbins + 1)
-    rows, g_frames, sizes_f, dips_f = [], {}, [], []
-    full = iter_frames(run_dir / "dump.lammpstrj")  # float64 frames, in step with the Universe
-    with warnings.catch_warnings():
-        warnings.filterwarnings("ignore", message="Reader has no dt information")
-        for ts in u.trajectory[frames]:
-            dims = ts.dimensions
-            pos = u.atoms.positions.astype(np.float64)
-            cut = max(1.0 + tol, energy_cutoff, r_max if ts.frame in keep_g else 0.0)
-            pairs, dr = pairs_within(pos, dims, cut)
-            near = np.einsum("pa,pa->p", dr, dr) < (1.0 + tol) ** 2 * 1.0000001
-            fc = frame_clusters(pos, dims, tol, pairs[near], dr[near])
-            st = int(ts.data["step"])
-            row = {"frame": ts.frame, "step": st, "time_s": time_of(st)}
-            row.update(frame_summary(fc))
-            if "c_atom_stress[5]" in ts.data:
-                # Shear stress carried by each cluster class: per-atom stress/atom is symmetric,
-                # so this is the tau_xz number (sum over classes = the run's tau_xz_total_Pa).
-                atom_class = fc["clusters"]["class"][fc["labels"]]
-                s_xz = np.asarray(ts.data["c_atom_stress[5]"], dtype=float)
-                volume = box_volume(dims)
-                for name in CLASSES:
-                    row[f"tau_xz_{name}_Pa"] = float(s_xz[atom_class == name].sum()) / volume * stress_Pa
-                # The headline tau_plate = -W_zx per class: stress/atom plus the dz F_x - dx F_z
-                # of the non-central contributions, per atom (plate_stress_per_atom)
-                frame64 = next((f for f in full if f[0] == st), None)
-                plate = None
-                if frame64 is not None:
-                    _, box_lines, columns, data = frame64
-                    plate = plate_stress_per_atom(columns, data, box_lines, st, scene, contributions,
-                                                  scene.shear.rate_per_s * dt_of(st))
-                if plate is not None:
-                    lx, ly, lz = dump_box(box_lines)[1][:3]
-                    for name in CLASSES:
-                        row[f"tau_plate_{name}_Pa"] = float(plate[atom_class == name].sum()) / (lx * ly * lz) * stress_Pa
-            if all(k in ts.data for k in ("mux", "muy", "muz")):
-                e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cutoff, 0.0, pairs, dr)
-                row["magnetic_pair_energy_per_particle_J"] = e * energy_J
-                row["magnetic_energy_per_particle_J"] = e * energy_J + zeeman_J
-            rows.append(row)
-            cl = fc["clusters"]
-            sizes_f.append(cl["size"])
-            dips_f.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
-            if ts.frame in keep_g and r_max <= max_rdf_range(dims) + 1e-9:
-                counts = rdf_counts(dr, edges)
-                g_frames[ts.frame] = (time_of(st), counts[0] / rdf_norm(len(pos), box_volume(dims), edges))
-    df = pd.DataFrame(rows)
-    df.to_parquet(run_dir / "structure.parquet", index=False)
-    half = df.iloc[len(df) // 2:]
-    h0 = len(df) // 2
-    dips = np.concatenate([d for d, _ in dips_f[h0:]])
-    dip_w = np.concatenate([w for _, w in dips_f[h0:]])
-    dist = size_distribution(sizes_f[h0:])
-    steady = {k: (float(half[k].mean()) if pd.api.types.is_numeric_dtype(half[k]) else None)
-              for k in df.columns if k not in ("frame", "step")}
-    out = {
-        "averaging_window_s": [float(half["time_s"].iloc[0]), float(half["time_s"].iloc[-1])],
-        "frames_averaged": int(len(half)),
-        "steady_state": steady,
-        "thresholds": {"contact_tol_d": tol, "elongated_l1_over_l2": ELONGATED, "thin_sqrt_c1_d": THIN_D,
-                       "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
-        "definitions": {
-            "periodic_dim": "rank of the lattice of image shifts of a cluster's cycles: 1 column, 2 sheet, 3 network",
-            "width": "w = sqrt(12 c + 1) spheres for a cross-section variance c (n for a row of n touching spheres)",
-            "thickness_d": "1 + 2 sqrt(c1 + c2) of the cross-section, size-weighted over chain and thick_chain clusters",
-            "plate_thickness_d": "1 + 2 sqrt(c2): across the plate (a sheet: along its normal), size-weighted",
-            "dip_deg": "atan2(e1_x, e1_z) of the long axis with e1_z >= 0 (a column: its period; a sheet: its "
-                       "steepest in-plane direction); mean over clusters of size > 1",
-            "magnetic_energy_per_particle_J": "point dipoles within energy_cutoff_d, plus -mu0 m H",
-        },
-        "energy_cutoff_d": energy_cutoff,
-        "dip_distribution": {"edges_deg": list(DIP_BINS),
-                             "clusters": list(np.histogram(dips, DIP_BINS)[0].astype(float)),
-                             "particles": list(np.histogram(dips, DIP_BINS, weights=dip_w)[0])},
-        "cluster_size_distribution": {k: list(map(float, dist[k])) for k in dist.columns},
-        "g_r": {"r_d": list(0.5 * (edges[1:] + edges[:-1])),
-                **{f"t={t:.4g}s": list(g) for t, g in g_frames.values()}},
-    }
-    atomic_write_json(run_dir / "structure_summary.json", out, default=float)
-    if plot:
-        _plot_structure(run_dir / "structure.png", df, edges, g_frames)
-    return df
+                energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None,
+                verbose: bool = False) -> pd.DataFrame:
+    """``StructureAnalysis`` of every ``step``-th dump frame, saved: one row per frame;
+    writes structure.parquet, structure_summary.json and (``plot``) structure.png."""
+    analysis = StructureAnalysis(run_dir, r_max=r_max, nbins=nbins, tol=tol, energy_cutoff=energy_cutoff)
+    return analysis.run(step=step, verbose=verbose).save(plot=plot)
 
 
-def analyze_and_record(run_dir) -> pd.DataFrame:
-    """``analyze_run`` on a finished run, and its structure summary stored under
-    ``summary["structure"]`` in the run's summary.json (what ``mrlammps analyze`` and
-    ``mrlammps study`` do for each run)."""
-    run_dir = Path(run_dir)
-    frame = analyze_run(run_dir)
-    RunRecord.load(run_dir).attach_structure(read_structure_summary(run_dir))
-    return frame
+def analyze_and_record(run_dir, verbose: bool = False) -> pd.DataFrame:
+    """``StructureAnalysis(run_dir).run().record()``: the analysis of a finished run, its
+    structure summary also stored under ``summary["structure"]`` in summary.json."""
+    return StructureAnalysis(run_dir).run(verbose=verbose).record()
 
 
 def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:

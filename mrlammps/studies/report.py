@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import sys
 import tomllib
 from pathlib import Path
 
@@ -46,7 +47,7 @@ def quick_matrix(matrix: Matrix) -> Matrix:
 def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = False, jobs: int | None = None,
               progress: bool = True) -> Path:
     """Run, analyse and report one matrix; returns the report's path."""
-    from mrlammps.analyses.structure import analyze_and_record  # noqa: PLC0415
+    from mrlammps.analyses.structure import StructureAnalysis  # noqa: PLC0415
     from mrlammps.studies.sweep import run_status, write_results  # noqa: PLC0415
 
     matrix = load_matrix(matrix_path)
@@ -58,7 +59,7 @@ def run_study(matrix_path: str | Path, out_dir: str | Path, *, quick: bool = Fal
         run_dir = out_dir / RUNS / key
         if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists() \
                 and not (run_dir / "structure_summary.json").exists():
-            analyze_and_record(run_dir)
+            StructureAnalysis(run_dir).run(verbose=progress and sys.stderr.isatty()).record()
     table = write_results(out_dir)
     return write_report(out_dir, matrix, table, source=Path(matrix_path), quick=quick)
 
