@@ -23,7 +23,7 @@ from typing import Callable
 
 import numpy as np
 
-from mrlammps import stress
+from mrlammps import kernels
 from mrlammps.magnetization import moment_of_field
 from mrlammps.model import MU0
 
@@ -61,7 +61,7 @@ class DipoleGeometry:
             i, j = np.triu_indices(len(pos), k=1)
             pairs, dr = np.stack([i, j], axis=1), pos[i] - pos[j]
         else:
-            pairs, dr = stress.pairs_in_box(pos, box_d, cutoff_d)
+            pairs, dr = kernels.pairs_in_box(pos, box_d, cutoff_d)
         keep = np.einsum("pa,pa->p", dr, dr) < cutoff_d**2
         pairs, dr = pairs[keep], dr[keep]
         r = np.linalg.norm(dr, axis=1)

@@ -12,7 +12,7 @@ from MDAnalysis.lib.distances import apply_PBC
 
 from mrlammps import analysis as an
 from mrlammps.dumps import open_dump
-from mrlammps.stress import box_dimensions
+from mrlammps.kernels import box_dimensions
 
 pytestmark = pytest.mark.filterwarnings("ignore:Reader has no dt information")
 

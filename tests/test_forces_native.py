@@ -11,7 +11,7 @@ from mrlammps.hamaker import hamaker_force
 from mrlammps.lammps_loader import new_instance
 from mrlammps.model import MU0
 from mrlammps.scene import scene_from_dict
-from mrlammps.stress import point_dipole_forces, sf_dipole_forces
+from mrlammps.kernels import point_dipole_forces, sf_dipole_forces
 
 
 def pair_force(tmp_path, monkeypatch, scene, separation, axis):

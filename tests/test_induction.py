@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from mrlammps import stress
+from mrlammps import kernels
 from mrlammps.deck import build_deck
 from mrlammps.engine import run_deck
 from mrlammps.induction import DipoleGeometry, LammpsInduction, solve_moments
@@ -152,7 +152,7 @@ def test_live_refresh_sets_the_solvers_moments(make_scene, live_deck, by_id):
                 from mrlammps.model import multibody_correction
 
                 cm = np.atleast_1d(multibody_correction(r, theta))
-                f[i] += stress.point_dipole_forces(dr, red[i][None], red[j][None], cm)[0]
+                f[i] += kernels.point_dipole_forces(dr, red[i][None], red[j][None], cm)[0]
     assert np.allclose(by_id(lmp, "f"), f, rtol=1e-9, atol=1e-12)
 
 

@@ -112,8 +112,8 @@ def test_ovito_renderer(tiny_run, tmp_path):
 def test_ovito_missing_is_one_clear_error(monkeypatch):
     monkeypatch.setattr(snapshots, "ovito_unavailable", lambda: "ovito cannot be imported (test)")
     with pytest.raises(snapshots.SnapshotError, match="renderer 'ovito': ovito cannot be imported"):
-        snapshots._choose("ovito")
-    assert snapshots._choose("auto") == "matplotlib"
+        snapshots.choose_renderer("ovito")
+    assert snapshots.choose_renderer("auto") == "matplotlib"
 
 
 def test_movie_gif_and_mp4(tiny_run, tmp_path):

@@ -199,16 +199,16 @@ def test_several_mpi_ranks_per_simulation(tmp_path):
 
 def test_sweep_progress_counts_running_and_queued_runs_apart(capsys):
     """A pool of 2: of 5 submitted runs 2 run and 3 wait; on Dask the pool size is unknown."""
-    from mrlammps.studies.sweep import _SweepProgress
+    from mrlammps.studies.sweep import SweepProgress
 
     class Spec:
         def __init__(self, k):
             self.label = f"friction.mu={k}"
 
     running = {str(k): Spec(k) for k in range(5)}
-    local = _SweepProgress(6, 0, True, slots=2)
+    local = SweepProgress(6, 0, True, slots=2)
     local.plain = True
     assert local.counts(running) == "running 2, queued 3, failed 0"
     local.finished("failed", dict(list(running.items())[:1]))
     assert "1/6 runs done (failed), running 1, queued 0, failed 1" in capsys.readouterr().err
-    assert _SweepProgress(6, 0, False, slots=None).counts(running) == "submitted 5, failed 0"
+    assert SweepProgress(6, 0, False, slots=None).counts(running) == "submitted 5, failed 0"

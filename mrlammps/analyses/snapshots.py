@@ -268,7 +268,9 @@ def _qt_bottom_left():
     return Qt.AlignmentFlag.AlignBottom | Qt.AlignmentFlag.AlignLeft
 
 
-def _choose(renderer: str) -> str:
+def choose_renderer(renderer: str) -> str:
+    """The renderer ``renderer`` resolves to on this machine ("auto": OVITO if it imports);
+    SnapshotError for an unknown one or OVITO asked for and missing."""
     if renderer not in RENDERERS:
         raise SnapshotError(f"renderer {renderer!r}: choose one of {', '.join(RENDERERS)}")
     if renderer == "auto":
@@ -287,7 +289,7 @@ def snapshot(run_dir: str | Path, frame: int = -1, out_png: str | Path | None = 
     the contact tolerance of the cluster classes (analysis.CONTACT_TOL). Default file:
     run_dir/snapshot_<step>.png."""
     run_dir = Path(run_dir)
-    which = _choose(renderer)
+    which = choose_renderer(renderer)
     view = frame_view(run_dir, frame_index(run_dir, frame, time_s), tol)
     out_png = Path(out_png) if out_png else run_dir / f"snapshot_{view.step}.png"
     if which == "ovito":
@@ -306,7 +308,7 @@ def movie(run_dir: str | Path, out: str | Path, *, renderer: str = "matplotlib",
     out = Path(out)
     if out.suffix.lower() not in (".mp4", ".gif"):
         raise SnapshotError(f"movie file {out.name}: the name must end in .mp4 or .gif")
-    which = _choose(renderer)
+    which = choose_renderer(renderer)
     run_dir = Path(run_dir)
     n = open_dump(run_dir).trajectory.n_frames
     # even pixel sizes: H.264 with yuv420p needs them

@@ -75,8 +75,8 @@ from MDAnalysis.analysis.base import AnalysisBase
 from mrlammps.fileio import atomic_write_json
 from mrlammps.model import zeeman_energy_J
 from mrlammps.record import RunRecord, read_structure_summary
-from mrlammps.stress import (pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
-                             sf_dipole_forces)
+from mrlammps.kernels import (min_image, pairs_in_box, pairs_within, point_dipole_energy, point_dipole_forces,
+                              sf_dipole_forces)
 
 CLASSES = ("single", "chain", "thick_chain", "plate", "compact", "network")
 ELONGATED = 4.0
@@ -90,14 +90,6 @@ CLASS_COLORS = {"single": "0.7", "chain": "tab:blue", "thick_chain": "tab:red",
 
 
 # ---------------------------------------------------------------------------- geometry
-def _min_image(vectors: np.ndarray, dims: np.ndarray) -> np.ndarray:
-    from MDAnalysis.lib.distances import minimize_vectors  # noqa: PLC0415
-
-    if len(vectors) == 0:
-        return np.zeros((0, 3))
-    return minimize_vectors(np.ascontiguousarray(vectors, dtype=np.float64), dims)
-
-
 def box_volume(dims) -> float:
     from MDAnalysis.lib.mdamath import box_volume as _bv  # noqa: PLC0415
 
@@ -216,7 +208,7 @@ def unwrap_clusters(positions: np.ndarray, dims, pairs: np.ndarray, labels: np.n
     parent = pred[:n].copy()
     is_root = parent == n
     parent[is_root] = np.flatnonzero(is_root)
-    offset = _min_image(pos - pos[parent], dims)
+    offset = min_image(pos - pos[parent], dims)
     offset[is_root] = 0.0
     # pointer jumping: offset becomes the vector from the root to each particle
     while True:

@@ -533,7 +533,7 @@ def run_sweep(
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
     jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler)
     executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs)
-    bar = _SweepProgress(len(specs), done_before, progress, None if scheduler else jobs)
+    bar = SweepProgress(len(specs), done_before, progress, None if scheduler else jobs)
     futures: dict = {}
     interrupted = False
     try:
@@ -715,7 +715,7 @@ def write_optima(sweep_dir: Path, table: pd.DataFrame) -> None:
     atomic_write_with(sweep_dir / "optima.csv", lambda p: optima.to_csv(p, index=False))
 
 
-class _SweepProgress:
+class SweepProgress:
     """A tqdm bar on a terminal; one plain line per finished run in a log (not a terminal)."""
 
     def __init__(self, total: int, done: int, enabled: bool, slots: int | None = None):
