@@ -85,10 +85,7 @@ class Deck:
         """``body`` with the files it reads and writes (vdW table, dump) named by their
         absolute paths in ``directory``, for running it from any working directory (the
         engine never changes the process's: unsafe with threads and notebooks)."""
-        where = str(Path(directory).resolve())
-        if '"' in where or "\n" in where:
-            raise DeckError(f"the run directory {where!r} contains a double quote or a line break, "
-                            "which LAMMPS cannot take in a file name: choose another directory")
+        where = quotable_path(directory, "the run directory")
         return environment().get_template("scene.lmp.j2").render(
             **self.context, file_dir=where, standalone_run_steps=None)
 
@@ -195,6 +192,18 @@ _ABSENT = {
 }
 
 
+def quotable_path(path: str | Path, what: str) -> str:
+    """``path`` made absolute, for the deck to paste inside double quotes (templates: the
+    ``file`` macro, ``plugin load``): LAMMPS then takes spaces, ``$``, ``&``, ``#`` and ``'``
+    literally (no variable substitution, comment or continuation inside quotes). A double
+    quote or a line break would end the quoted word early: refused (DeckError)."""
+    where = str(Path(path).resolve())
+    if any(ch in where for ch in '"\n\r'):
+        raise DeckError(f"{what} {where!r} contains a double quote or a line break, "
+                        "which LAMMPS cannot take in a file name: choose another location")
+    return where
+
+
 def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contribution], *, plugin_path,
              positions, adaptive: bool, sample_every: int, dump_every: int) -> dict[str, Any]:
     """Everything the template needs: the scene-wide part here, each contribution's own."""
@@ -210,7 +219,7 @@ def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contri
         "si": {"d": dv.d, "force_unit": dv.force_unit, "time_unit": dv.time_unit, "stress_unit": dv.stress_unit,
                "moment": dv.moment},
         "newton": "on",
-        "plugin_path": str(Path(plugin_path).resolve()) if plugin_path is not None else None,
+        "plugin_path": quotable_path(plugin_path, "the plugin path") if plugin_path is not None else None,
         "box_edge": _num(dv.box_edge_red),
         "n_particles": scene.system.n_particles,
         "seed": scene.system.seed,
