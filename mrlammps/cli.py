@@ -512,6 +512,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"mrlammps {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_CommandParser)
 
+    _add_scene_commands(sub)
+    _add_analysis_commands(sub)
+    _add_sweep_commands(sub)
+    _add_study_commands(sub)
+
+    p = sub.add_parser("validate", help="check a scene file; list every problem",
+                       epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")
+    _scene_args(p)
+    p.set_defaults(func=cmd_validate)
+    return parser
+
+
+def _add_scene_commands(sub) -> None:
+    """Subcommands: run a scene or write its deck."""
     p = sub.add_parser("run", help="run a scene and print its steady-state shear stress",
                        epilog="example:\n  mrlammps run scene.toml -o runs/a --set friction.mu=2.5 --set field.H_kA_per_m=171")
     _scene_args(p)
@@ -533,6 +547,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plugin", action="store_true", help="plain LAMMPS only (no compiled plugin)")
     p.set_defaults(func=cmd_render)
 
+
+def _add_analysis_commands(sub) -> None:
+    """Subcommands: a run's microstructure and pictures."""
     p = sub.add_parser("analyze", help="microstructure of a run's (or every sweep run's) dumps",
                        epilog="example:\n  mrlammps analyze runs/a          (or a sweep directory: every run, then the table)")
     p.add_argument("run_dir", help="a run directory or a sweep directory")
@@ -561,6 +578,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(1200, 600), metavar="WxH", help="pixels (default 1200x600)")
     p.set_defaults(func=cmd_movie)
 
+
+def _add_sweep_commands(sub) -> None:
+    """Subcommands: condition matrices and their results."""
     p = sub.add_parser("sweep", help="run a condition matrix (parallel, resumable)",
                        epilog="example:\n  mrlammps sweep examples/paper/quick_large_friction.toml -o sweeps/q -j 2   (--dry-run first)")
     p.add_argument("matrix", help="matrix TOML file")
@@ -602,6 +622,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--atol", type=float, default=1e-9, help="absolute tolerance (units of d / F_u)")
     p.set_defaults(func=cmd_compare)
 
+
+def _add_study_commands(sub) -> None:
+    """Subcommands: convergence, stability, studies."""
     p = sub.add_parser("converge", help="error against run time over numerical settings",
                        epilog="example:\n  mrlammps converge scene.toml --vary timestep=auto/4,auto,2*auto --vary dipole.cutoff_d=3,4,6 -o conv/")
     _scene_args(p)
@@ -629,12 +652,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-j", "--jobs", type=int)
     p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_study)
-
-    p = sub.add_parser("validate", help="check a scene file; list every problem",
-                       epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")
-    _scene_args(p)
-    p.set_defaults(func=cmd_validate)
-    return parser
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -281,9 +281,6 @@ def run_deck(
     A scene that cannot run on K ranks raises ParallelUnsupported before any command runs."""
     run_dir = Path(run_dir)
     body = deck.body_in(run_dir)  # file names absolute: the working directory is never changed
-    columns = timeseries_columns(deck.contributions)
-    n = deck.scene.system.n_particles
-    rows: list[dict[str, float]] = []
     start = time.perf_counter()
     lmp = new_instance(log=run_dir / LOG_FILE, screen=screen)
     version = lmp.version()
@@ -293,69 +290,93 @@ def run_deck(
     except ParallelUnsupported:
         lmp.close()
         raise
-    status, error, steps_done = "completed", None, 0
-    stepper = None
+    state = _RunState()
     stop = _StopRequest()
-    precision: dict[str, Any] = {}
     try:
         with open(run_dir / TIMESERIES_FILE if rank == 0 else os.devnull, "w", newline="") as fh:
-            writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
+            writer = csv.DictWriter(fh, fieldnames=timeseries_columns(deck.contributions), extrasaction="raise")
             writer.writeheader()
-            try:
-                lmp.commands_string(body)
-                natoms = lmp.get_natoms()
-                if natoms != n:
-                    raise SimulationFailed(
-                        f"random insertion placed only {natoms} of {n} spheres",
-                        "Lower system.volume_fraction or system.n_particles.",
-                    )
-                sampler = Sampler(deck)
-                stepper = TimeStepper(deck)
-                if nranks > 1:
-                    lmp.commands_string(deck.stop_agreement_commands())
-                induction = _start_induction(deck, lmp)
-                lmp.command("run 0 post no")
-                row = sampler.sample(lmp, 0.0, stepper.dt_s)
+
+            def record(row: dict[str, float]) -> None:  # each sample on disk at once
                 writer.writerow(row)
-                rows.append(row)
-                stepper.observe(row)
-                while not stepper.done or _extend_for_precision(deck, rows, stepper, precision):
-                    interval = stepper.next_interval()
-                    if stepper.adaptive:
-                        lmp.command(deck.timestep_command(interval.dt_s))
-                        if interval.dump:
-                            lmp.command(deck.dump_at_command(steps_done + interval.n_steps))
-                    steps_done, status = _run_interval(lmp, deck, induction, steps_done, interval.n_steps)
-                    if _stop_agreed(lmp, deck, nranks, status == "interrupted" or stop.requested):
-                        status = "interrupted"
-                    stepper.advance(interval, steps_done - stepper.steps_done)
-                    if interval.dump:
-                        lmp.command(deck.dump_at_command(None))
-                    row = sampler.sample(lmp, stepper.time_s, interval.dt_s)
-                    writer.writerow(row)
-                    fh.flush()
-                    rows.append(row)
-                    stepper.observe(row)
-                    _check_health(lmp, row, deck, n, sampler)
-                    if on_sample:
-                        on_sample(row, steps_done)
-                    if status == "interrupted":
-                        break
+                fh.flush()
+                state.rows.append(row)
+                state.stepper.observe(row)
+
+            try:
+                sampler, induction = _start_run(lmp, deck, body, nranks, state)
+                record(sampler.sample(lmp, 0.0, state.stepper.dt_s))
+                _sample_loop(lmp, deck, state, record, sampler, induction, nranks, stop, on_sample)
             except KeyboardInterrupt:
-                status = "interrupted"
+                state.status = "interrupted"
             except SimulationFailed as exc:
-                status, error = "failed", str(exc)
+                state.status, state.error = "failed", str(exc)
             except Exception as exc:  # noqa: BLE001  - LAMMPS stopped in the deck's setup (before any chunk)
                 what, advice = _explain_lammps_error(str(exc), deck)
-                status, error = "failed", str(SimulationFailed(what, advice, steps_done))
+                state.status, state.error = "failed", str(SimulationFailed(what, advice, state.steps_done))
     finally:
         stop.restore()
         with contextlib.suppress(Exception):
             lmp.close()
-    return RunOutcome(status=status, steps_done=steps_done, wall_s=time.perf_counter() - start, error=error,
-                      rows=rows, lammps_version=version,
-                      timestep=stepper.describe() if stepper is not None else None,
-                      precision=precision or None)
+    return RunOutcome(status=state.status, steps_done=state.steps_done, wall_s=time.perf_counter() - start,
+                      error=state.error, rows=state.rows, lammps_version=version,
+                      timestep=state.stepper.describe() if state.stepper is not None else None,
+                      precision=state.precision or None)
+
+
+@dataclass
+class _RunState:
+    """What run_deck has reached: read by its error handlers and its outcome."""
+
+    status: str = "completed"
+    error: str | None = None
+    steps_done: int = 0
+    rows: list[dict[str, float]] = field(default_factory=list)
+    stepper: TimeStepper | None = None
+    precision: dict[str, Any] = field(default_factory=dict)
+
+
+def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
+    """Run the deck's setup and a `run 0`; returns (sampler, induction refresher or None)."""
+    lmp.commands_string(body)
+    n = deck.scene.system.n_particles
+    natoms = lmp.get_natoms()
+    if natoms != n:
+        raise SimulationFailed(f"random insertion placed only {natoms} of {n} spheres",
+                               "Lower system.volume_fraction or system.n_particles.")
+    sampler = Sampler(deck)
+    state.stepper = TimeStepper(deck)
+    if nranks > 1:
+        lmp.commands_string(deck.stop_agreement_commands())
+    induction = _start_induction(deck, lmp)
+    lmp.command("run 0 post no")
+    return sampler, induction
+
+
+def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, float]], None], sampler: Sampler,
+                 induction, nranks: int, stop: "_StopRequest", on_sample) -> None:
+    """Sample interval after sample interval until the stepper is done (or the precision
+    target extends it), a stop is agreed, or trouble raises SimulationFailed."""
+    stepper = state.stepper
+    while not stepper.done or _extend_for_precision(deck, state.rows, stepper, state.precision):
+        interval = stepper.next_interval()
+        if stepper.adaptive:
+            lmp.command(deck.timestep_command(interval.dt_s))
+            if interval.dump:
+                lmp.command(deck.dump_at_command(state.steps_done + interval.n_steps))
+        state.steps_done, state.status = _run_interval(lmp, deck, induction, state.steps_done, interval.n_steps)
+        if _stop_agreed(lmp, deck, nranks, state.status == "interrupted" or stop.requested):
+            state.status = "interrupted"
+        stepper.advance(interval, state.steps_done - stepper.steps_done)
+        if interval.dump:
+            lmp.command(deck.dump_at_command(None))
+        row = sampler.sample(lmp, stepper.time_s, interval.dt_s)
+        record(row)
+        _check_health(lmp, row, deck, deck.scene.system.n_particles, sampler)
+        if on_sample:
+            on_sample(row, state.steps_done)
+        if state.status == "interrupted":
+            break
 
 
 # run.target_sem_percent: each extension adds this fraction of run.time_s.

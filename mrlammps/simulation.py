@@ -356,7 +356,6 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
     if not frame.empty and rank == 0:
         frame.to_parquet(run_dir / "timeseries.parquet", index=False)
     stats = steady_state(frame, scene.average_from) if not frame.empty else {}
-    steps_per_s = outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan")
     reached = float(frame["time_s"].iloc[-1]) if not frame.empty else 0.0
     summary = {
         "status": outcome.status,
@@ -381,21 +380,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         **({"precision": outcome.precision} if outcome.precision else {}),
         "units": Units.of(deck.derived).as_dict(),
         "derived": deck.derived.as_dict(),
-        "provenance": {
-            "mrlammps": __version__,
-            "physics_version": PHYSICS_VERSION,
-            "lammps_version": outcome.lammps_version,
-            "deck_sha256": deck.sha256,
-            "seed": scene.system.seed,
-            "integrator": deck.integrator,
-            "plugin": deck.plugin_path,
-            "started": started,
-            "wall_s": outcome.wall_s,
-            "steps": outcome.steps_done,
-            "steps_per_s": steps_per_s,
-            "mpi_ranks": nranks,
-            "environment": describe_environment(),
-        },
+        "provenance": _provenance(deck, outcome, started, nranks),
         "files": {
             "deck": "in.lammps",
             "log": LOG_FILE,
@@ -406,6 +391,25 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
     if rank == 0:
         RunRecord(run_dir, summary).save()
     return RunResult(run_dir=run_dir, status=outcome.status, summary=summary, timeseries=frame, rank=rank)
+
+
+def _provenance(deck: Deck, outcome, started: str, nranks: int) -> dict[str, Any]:
+    """What ran, where and how fast (summary["provenance"])."""
+    return {
+        "mrlammps": __version__,
+        "physics_version": PHYSICS_VERSION,
+        "lammps_version": outcome.lammps_version,
+        "deck_sha256": deck.sha256,
+        "seed": deck.scene.system.seed,
+        "integrator": deck.integrator,
+        "plugin": deck.plugin_path,
+        "started": started,
+        "wall_s": outcome.wall_s,
+        "steps": outcome.steps_done,
+        "steps_per_s": outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan"),
+        "mpi_ranks": nranks,
+        "environment": describe_environment(),
+    }
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:

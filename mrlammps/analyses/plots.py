@@ -164,6 +164,35 @@ def _combo_label(fields: list[str], values) -> str:
     return ", ".join(condition(f, v) for f, v in zip(fields, values))
 
 
+def _curve_points(cdata: pd.DataFrame, x: str, y: str, has_sem: bool, kinds: set) -> list[tuple]:
+    """(x, mean y, error) per x value of one curve; adds (kind of error, runs) to ``kinds``."""
+    rows = []
+    for xv, g in cdata.groupby(x, sort=True, dropna=False):
+        vals = g[y].to_numpy(dtype=float)
+        if len(vals) > 1:  # spread between the averaged runs (seeds)
+            err, kind = float(np.std(vals, ddof=1) / np.sqrt(len(vals))), "between"
+        elif has_sem:
+            err, kind = float(g[f"{y}_sem"].iloc[0]), "within"
+        else:
+            err, kind = np.nan, "none"
+        kinds.add((kind, len(vals)))
+        rows.append((xv, float(vals.mean()), err))
+    return rows
+
+
+def _error_bar_text(kinds: set) -> str:
+    """What the error bars of a sweep figure are, from the kinds ``_curve_points`` saw."""
+    if any(k == "between" for k, _ in kinds):
+        ns = sorted({n for k, n in kinds if k == "between"})
+        text = f"error bars: standard error of the mean between the {'/'.join(map(str, ns))} runs averaged per point"
+        if any(k == "within" for k, _ in kinds):
+            text += "; single runs: standard error within the run (integrated autocorrelation time)"
+        return text
+    if any(k == "within" for k, _ in kinds):
+        return "error bars: standard error within each run (integrated autocorrelation time; one run per point)"
+    return "no error bars (one run per point, no standard error for this column)"
+
+
 def sweep_figure(
     table: pd.DataFrame, x: str, *, y: str = "tau_plate_total_Pa", group: str | None = None,
     average: tuple[str, ...] | list[str] = ("system.seed",), fixed: dict[str, Any] | None = None,
@@ -204,18 +233,7 @@ def sweep_figure(
         curves = list(pdata.groupby(curve_fields, sort=True, dropna=False)) if curve_fields else [((), pdata)]
         for ckey, cdata in curves:
             ckey = ckey if isinstance(ckey, tuple) else (ckey,)
-            rows = []
-            for xv, g in cdata.groupby(x, sort=True, dropna=False):
-                vals = g[y].to_numpy(dtype=float)
-                if len(vals) > 1:  # spread between the averaged runs (seeds)
-                    err, kind = float(np.std(vals, ddof=1) / np.sqrt(len(vals))), "between"
-                elif has_sem:
-                    err, kind = float(g[f"{y}_sem"].iloc[0]), "within"
-                else:
-                    err, kind = np.nan, "none"
-                kinds.add((kind, len(vals)))
-                rows.append((xv, float(vals.mean()), err))
-            xs, ms, es = zip(*rows)
+            xs, ms, es = zip(*_curve_points(cdata, x, y, has_sem, kinds))
             lab = _combo_label(curve_fields, ckey)
             ax.errorbar(xs, ms, yerr=es, marker="o", capsize=3, label=lab or None)
             out.curves.append((title, lab))
@@ -229,16 +247,7 @@ def sweep_figure(
         ax.set_visible(False)
     for ax in axs[:, 0]:
         ax.set_ylabel(label(y))
-    if any(k == "between" for k, _ in kinds):
-        ns = sorted({n for k, n in kinds if k == "between"})
-        out.error_bar = (f"error bars: standard error of the mean between the {'/'.join(map(str, ns))} runs "
-                         f"averaged per point")
-        if any(k == "within" for k, _ in kinds):
-            out.error_bar += "; single runs: standard error within the run (integrated autocorrelation time)"
-    elif any(k == "within" for k, _ in kinds):
-        out.error_bar = "error bars: standard error within each run (integrated autocorrelation time; one run per point)"
-    else:
-        out.error_bar = "no error bars (one run per point, no standard error for this column)"
+    out.error_bar = _error_bar_text(kinds)
     avg_text = ("averaged over " + ", ".join(f"{FIELDS.get(a, (a,))[0]}s ({n} values)" if a == "system.seed"
                                              else f"{a} ({n} values)" for a, n in averaged.items())
                 if averaged else "nothing averaged (one run per point)")

@@ -71,10 +71,8 @@ def _fmt(mean: float, sem: float) -> str:
 
 
 def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: Path, quick: bool) -> Path:
-    from mrlammps.analyses.structure import snapshot  # noqa: PLC0415
-    from mrlammps.analyses.plots import fixed_conditions, plot_split, plot_sweep  # noqa: PLC0415
-    from mrlammps.studies.sweep import friction_optima  # noqa: PLC0415
-
+    """report.md of a study (figures under figures/): the runs table, seeds as replicates,
+    failures, the optimal friction coefficient, the model-choice summary, figures, provenance."""
     fig_dir = out_dir / "figures"
     fig_dir.mkdir(exist_ok=True)
     axes = [a for a in matrix.axis_fields if a in table.columns]
@@ -84,8 +82,35 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
               f"{len(done)} of {len(table)} runs completed. Shear stresses in Pa, steady-state mean ± standard "
               "error from the integrated autocorrelation time (! = the window drifts, * = fewer than 10 "
               "independent samples); `tau_plate` (= -W_zx) is the headline, `tau_paper` the paper's eq. 13.", ""]
+    lines += _runs_table_lines(table, axes)
+    if "system.seed" in axes and len(done):
+        lines += _replicate_lines(table, axes)
+    failed = table[table["status"] == "failed"]
+    for _, row in failed.iterrows():
+        lines.append(f"\nFailed run `{row['key']}`: {row.get('error')}")
+    if MU_AXIS in axes and len(done):
+        lines += _optima_lines(table)
+    choices = model_choice_summary(table, axes)
+    if choices is not None and len(choices):
+        lines += ["", "## What each combination of the other axes gives", "",
+                  "Friction's direct share of the stress at the lowest mu (tangential / total) and the "
+                  "stress at the highest mu relative to the lowest (> 1: friction enhances the stress); "
+                  "seeds averaged, errors propagated from the within-run standard errors.", "",
+                  "```", choices.to_string(index=False), "```"]
+    lines += ["", "## Figures", ""]
+    if len(done):
+        lines += _figure_lines(out_dir, fig_dir, table, done, axes)
+    provenance = {"matrix": str(source), "quick": quick, "runs": len(table),
+                  "completed": int(len(done)), "wall_s_total": float(table.get("wall_s", pd.Series()).sum())}
+    lines += ["", "## Provenance", "", "```json", json.dumps(provenance, indent=2), "```"]
+    path = out_dir / "report.md"
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def _runs_table_lines(table: pd.DataFrame, axes: list[str]) -> list[str]:
     header = axes + ["status", "tau_plate total"] + [f"plate {c}" for c in SPLIT] + ["tau_paper total", "contacts/sphere"]
-    lines += ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for _, row in table.iterrows():
         cells = [str(row[a]) for a in axes] + [str(row["status"])]
         flags = ("!" if row.get("tau_plate_total_Pa_stationary") is False else "") + (
@@ -95,39 +120,45 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
         cells.append(_fmt(row.get("tau_paper_total_Pa"), row.get("tau_paper_total_Pa_sem")))
         cells.append(_fmt(row.get("contact_number"), row.get("contact_number_sem")))
         lines.append("| " + " | ".join(cells) + " |")
-    if "system.seed" in axes and len(done):
-        from mrlammps.studies.sweep import replicate_means  # noqa: PLC0415
+    return lines
 
-        others = [a for a in axes if a != "system.seed"]
-        lines += ["", "Seeds as replicates: mean over seeds ± between-seed standard error, with the "
-                  "within-run error of that mean beside it.", ""]
-        reps = replicate_means(table, others, "tau_plate_total_Pa")
-        head = others + ["seeds", "tau_plate total (between seeds)", "within-run error"]
-        lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-        for _, r in reps.iterrows():
-            lines.append("| " + " | ".join([str(r[a]) for a in others] + [
-                str(r["n_seeds"]), _fmt(r["mean"], r["between_seed_sem"]), f"{r['within_run_sem']:.2g}"]) + " |")
-    failed = table[table["status"] == "failed"]
-    for _, row in failed.iterrows():
-        lines.append(f"\nFailed run `{row['key']}`: {row.get('error')}")
-    if MU_AXIS in axes and len(done):
-        optima = friction_optima(table)
-        if len(optima):
-            optima = optima.drop(columns=["test"], errors="ignore")
-            lines += ["", "## Optimal friction coefficient", "",
-                      "Largest `tau_plate_total_Pa` per group (seeds averaged), whether it is significant "
-                      "(best against the runner-up, and against a flat stress; see `verdict` and `test`); "
-                      "range: 16-84 % of a parametric bootstrap over the means' errors.", "", optima.to_markdown(index=False) if _has_tabulate()
-                      else "```\n" + optima.to_string(index=False) + "\n```"]
-    choices = model_choice_summary(table, axes)
-    if choices is not None and len(choices):
-        lines += ["", "## What each combination of the other axes gives", "",
-                  "Friction's direct share of the stress at the lowest mu (tangential / total) and the "
-                  "stress at the highest mu relative to the lowest (> 1: friction enhances the stress); "
-                  "seeds averaged, errors propagated from the within-run standard errors.", "",
-                  "```", choices.to_string(index=False), "```"]
-    lines += ["", "## Figures", ""]
-    if axes and len(done):
+
+def _replicate_lines(table: pd.DataFrame, axes: list[str]) -> list[str]:
+    from mrlammps.studies.sweep import replicate_means  # noqa: PLC0415
+
+    others = [a for a in axes if a != "system.seed"]
+    lines = ["", "Seeds as replicates: mean over seeds ± between-seed standard error, with the "
+             "within-run error of that mean beside it.", ""]
+    reps = replicate_means(table, others, "tau_plate_total_Pa")
+    head = others + ["seeds", "tau_plate total (between seeds)", "within-run error"]
+    lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for _, r in reps.iterrows():
+        lines.append("| " + " | ".join([str(r[a]) for a in others] + [
+            str(r["n_seeds"]), _fmt(r["mean"], r["between_seed_sem"]), f"{r['within_run_sem']:.2g}"]) + " |")
+    return lines
+
+
+def _optima_lines(table: pd.DataFrame) -> list[str]:
+    from mrlammps.studies.sweep import friction_optima  # noqa: PLC0415
+
+    optima = friction_optima(table)
+    if not len(optima):
+        return []
+    optima = optima.drop(columns=["test"], errors="ignore")
+    return ["", "## Optimal friction coefficient", "",
+            "Largest `tau_plate_total_Pa` per group (seeds averaged), whether it is significant "
+            "(best against the runner-up, and against a flat stress; see `verdict` and `test`); "
+            "range: 16-84 % of a parametric bootstrap over the means' errors.", "", optima.to_markdown(index=False) if _has_tabulate()
+            else "```\n" + optima.to_string(index=False) + "\n```"]
+
+
+def _figure_lines(out_dir: Path, fig_dir: Path, table: pd.DataFrame, done: pd.DataFrame, axes: list[str]) -> list[str]:
+    """The sweep plots, and the split, structure and snapshot of the first completed run."""
+    from mrlammps.analyses.plots import fixed_conditions, plot_split, plot_sweep  # noqa: PLC0415
+    from mrlammps.analyses.structure import snapshot  # noqa: PLC0415
+
+    lines = []
+    if axes:
         x = MU_AXIS if MU_AXIS in axes else axes[0]
         others = [a for a in axes if a not in (x, "system.seed")]
         fixed = fixed_conditions([out_dir / RUNS / key for key in done["key"]])
@@ -135,25 +166,19 @@ def write_report(out_dir: Path, matrix: Matrix, table: pd.DataFrame, *, source: 
             png = plot_sweep(table, x, fig_dir / f"{y}_vs_{x}.png", group=others[0] if others else None, y=y,
                              fixed=fixed)
             lines.append(f"![{y} against {x}](figures/{png.name})")
-    if len(done):
-        first = out_dir / RUNS / done["key"].iloc[0]
-        label = ", ".join(f"{a} = {done[a].iloc[0]}" for a in axes)
-        lines += ["", f"Stress against time, split by contribution ({label}):", ""]
-        png = plot_split(first, fig_dir / "split_first_run.png")
-        lines.append(f"![split](figures/{png.name})")
-        if (first / "structure.png").exists():
-            shutil.copyfile(first / "structure.png", fig_dir / "structure_first_run.png")
-            lines += ["", "g(r) at three times and the cluster classes against time (same run):", "",
-                      "![structure](figures/structure_first_run.png)"]
-        if (first / "dump.lammpstrj").exists():
-            png = snapshot(first, frame=-1, out_png=fig_dir / "snapshot_first_run.png")
-            lines += ["", "Last frame, coloured by cluster class:", "", f"![snapshot](figures/{png.name})"]
-    provenance = {"matrix": str(source), "quick": quick, "runs": len(table),
-                  "completed": int(len(done)), "wall_s_total": float(table.get("wall_s", pd.Series()).sum())}
-    lines += ["", "## Provenance", "", "```json", json.dumps(provenance, indent=2), "```"]
-    path = out_dir / "report.md"
-    path.write_text("\n".join(lines) + "\n")
-    return path
+    first = out_dir / RUNS / done["key"].iloc[0]
+    label = ", ".join(f"{a} = {done[a].iloc[0]}" for a in axes)
+    lines += ["", f"Stress against time, split by contribution ({label}):", ""]
+    png = plot_split(first, fig_dir / "split_first_run.png")
+    lines.append(f"![split](figures/{png.name})")
+    if (first / "structure.png").exists():
+        shutil.copyfile(first / "structure.png", fig_dir / "structure_first_run.png")
+        lines += ["", "g(r) at three times and the cluster classes against time (same run):", "",
+                  "![structure](figures/structure_first_run.png)"]
+    if (first / "dump.lammpstrj").exists():
+        png = snapshot(first, frame=-1, out_png=fig_dir / "snapshot_first_run.png")
+        lines += ["", "Last frame, coloured by cluster class:", "", f"![snapshot](figures/{png.name})"]
+    return lines
 
 
 def model_choice_summary(table: pd.DataFrame, axes: list[str]) -> pd.DataFrame | None:

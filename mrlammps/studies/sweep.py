@@ -505,25 +505,8 @@ def run_sweep(
     if MU_AXIS not in json.loads((sweep_dir / MANIFEST).read_text())["axes"]:
         (sweep_dir / "optima.csv").unlink(missing_ok=True)  # never an earlier matrix's optima
     if dry_run:
-        from mrlammps.simulation import estimated_wall_s, prepare, resolve_plugin  # noqa: PLC0415
-
-        plugin_path, _ = resolve_plugin()
-        cost = {}
-        for spec in specs:
-            deck = prepare(scene_from_dict(spec.scene_data), sweep_dir / RUNS / spec.key / "deck", plugin_path)
-            cost[spec.key] = (deck.total_steps, estimated_wall_s(deck))
-        table = collect(sweep_dir)
-        table["steps"] = [cost.get(k, (None, None))[0] for k in table["key"]]
-        table["estimated_wall_s"] = [cost.get(k, (None, None))[1] for k in table["key"]]
-        return table
-
-    todo = []
-    for spec in specs:
-        status = run_status(sweep_dir / RUNS / spec.key)
-        if status == "completed" or (status == "failed" and not retry_failed):
-            continue
-        todo.append(spec)
-    done_before = len(specs) - len(todo)
+        return dry_run_table(sweep_dir, specs)
+    todo = pending_runs(sweep_dir, specs, retry_failed)
     if todo:
         # Build the plugin once here, not in every worker at the same time.
         from mrlammps.simulation import resolve_plugin  # noqa: PLC0415
@@ -533,9 +516,49 @@ def run_sweep(
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
     jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler)
     executor = _DaskExecutor(scheduler) if scheduler else _LocalExecutor(jobs)
-    bar = SweepProgress(len(specs), done_before, progress, None if scheduler else jobs)
+    bar = SweepProgress(len(specs), len(specs) - len(todo), progress, None if scheduler else jobs)
+    submitted = _run_all(executor, bar, todo, rank_of, sweep_dir, matrix, retry_failed, on_event)
+    if submitted is not None:  # Ctrl-C
+        _raise_interrupted(sweep_dir, submitted)
+    table = write_results(sweep_dir)
+    if MU_AXIS in matrix.axis_fields:
+        write_optima(sweep_dir, table)
+    return table
+
+
+def dry_run_table(sweep_dir: Path, specs: list[RunSpec]) -> pd.DataFrame:
+    """``run_sweep(dry_run=True)``: every run's deck prepared (under runs/<key>/deck), the
+    table with its number of steps and estimated wall time; nothing runs."""
+    from mrlammps.simulation import estimated_wall_s, prepare, resolve_plugin  # noqa: PLC0415
+
+    plugin_path, _ = resolve_plugin()
+    cost = {}
+    for spec in specs:
+        deck = prepare(scene_from_dict(spec.scene_data), sweep_dir / RUNS / spec.key / "deck", plugin_path)
+        cost[spec.key] = (deck.total_steps, estimated_wall_s(deck))
+    table = collect(sweep_dir)
+    table["steps"] = [cost.get(k, (None, None))[0] for k in table["key"]]
+    table["estimated_wall_s"] = [cost.get(k, (None, None))[1] for k in table["key"]]
+    return table
+
+
+def pending_runs(sweep_dir: Path, specs: list[RunSpec], retry_failed: bool) -> list[RunSpec]:
+    """The runs still to do: not completed, and not failed unless ``retry_failed``."""
+    todo = []
+    for spec in specs:
+        status = run_status(sweep_dir / RUNS / spec.key)
+        if status == "completed" or (status == "failed" and not retry_failed):
+            continue
+        todo.append(spec)
+    return todo
+
+
+def _run_all(executor, bar: "SweepProgress", todo: list[RunSpec], rank_of: dict[str, int], sweep_dir: Path,
+             matrix: Matrix, retry_failed: bool, on_event) -> list[RunSpec] | None:
+    """Submit ``todo`` to ``executor`` and record each run as it finishes (table, optima,
+    ``on_event``). None when all finished; on Ctrl-C the submitted runs, after asking the
+    executor to stop those in flight."""
     futures: dict = {}
-    interrupted = False
     try:
         futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed,
                                    rank_of[s.key]): s
@@ -558,32 +581,32 @@ def run_sweep(
             if on_event:
                 on_event(outcome["status"], spec, outcome)
     except KeyboardInterrupt:
-        interrupted = True
         previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # finish the bookkeeping first
         try:
             executor.interrupt([f for f in futures if not f.done()])
         finally:
             signal.signal(signal.SIGINT, previous)
+        return list(futures.values())
     finally:
         bar.close()
         executor.close()
-    if interrupted:
-        previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
-        try:
-            stopped = _mark_interrupted(sweep_dir, list(futures.values()))
-            table = write_results(sweep_dir)
-        finally:
-            signal.signal(signal.SIGINT, previous)
-        counts = table["status"].value_counts().to_dict()
-        raise SweepInterrupted(
-            f"{stopped} run(s) in flight stopped and marked interrupted; table written to "
-            f"{sweep_dir / (RESULTS + '.csv')} ({', '.join(f'{v} {k}' for k, v in counts.items())}); "
-            "rerun the same command to resume"
-        )
-    table = write_results(sweep_dir)
-    if MU_AXIS in matrix.axis_fields:
-        write_optima(sweep_dir, table)
-    return table
+    return None
+
+
+def _raise_interrupted(sweep_dir: Path, submitted: list[RunSpec]) -> None:
+    """After Ctrl-C: the runs in flight marked interrupted, the table written, SweepInterrupted."""
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        stopped = _mark_interrupted(sweep_dir, submitted)
+        table = write_results(sweep_dir)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    counts = table["status"].value_counts().to_dict()
+    raise SweepInterrupted(
+        f"{stopped} run(s) in flight stopped and marked interrupted; table written to "
+        f"{sweep_dir / (RESULTS + '.csv')} ({', '.join(f'{v} {k}' for k, v in counts.items())}); "
+        "rerun the same command to resume"
+    )
 
 
 def _started_unfinished(sweep_dir: Path, spec: RunSpec) -> bool:
