@@ -129,13 +129,12 @@ def test_multiple_time_stepping_does_not_depend_on_the_dump_cadence(mts_runs):
         ref["tau_plate_normal_Pa"]).max()
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "found while writing the test above (issue #13): a deck with a dump defines compute stress/atom, and "
-    "that compute alone (checked: defined without any dump) makes LAMMPS request per-atom virials on the "
-    "thermo steps, so pair mr/dipole re-evaluates at each sample, while the deck without a dump reports the "
-    "virial and energy of the last evaluation (the forces applied). The trajectory is the same; the "
-    "magnetic samples between two evaluations differ (~2 % here)"))
 def test_magnetic_samples_do_not_depend_on_having_a_dump(mts_runs):
+    """A deck with a dump defines compute stress/atom, which makes LAMMPS ask for per-atom
+    virials on every thermo step; pair mr/dipole evaluates afresh on every energy or virial
+    request, so the magnetic samples between two dipole evaluations (every 3 steps, K = 4)
+    are those of the sampled configuration with or without a dump (they differed by ~2 %
+    when only per-atom requests did so)."""
     for column in ("tau_plate_magnetic_Pa", "magnetic_energy_per_particle_J"):
         scale = np.abs(mts_runs[0][column]).max()
         assert (np.abs(mts_runs[3][column] - mts_runs[0][column]) / scale).max() < 1e-10, column

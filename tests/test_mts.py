@@ -97,28 +97,36 @@ def test_frozen_configuration_same_forces_and_virial(make_scene, live_deck, step
     assert mts["energy"] == pytest.approx(ref["energy"], rel=1e-12)
 
 
-def test_reused_forces_are_the_stored_ones_when_atoms_move(make_scene, live_deck):
-    """With the atoms moving, steps 1-3, 5-7 and 9 report the magnetic virial of the last
-    evaluation (steps 0, 4, 8) exactly, and the evaluations themselves differ."""
-    scene = make_scene({**FROZEN, "dipole": {**FROZEN["dipole"], "every_steps": 4}})
+def _three_steps(make_scene, live_deck, by_id, k: int):
+    """Three steps of the overdamped integrator from a fixed start (no van der Waals, no
+    contacts: the force is the magnetic one), with nothing asking for energies or virials
+    before the run's last step (thermo then only). (x0, F(x0), x3, box edge, dt), reduced."""
+    scene = make_scene({**FROZEN, "material": {"hamaker_J": 0.0}, "dipole": {**FROZEN["dipole"], "every_steps": k}})
     edge = build_deck(scene, "/nonexistent/plugin.so").derived.box_edge_red
-    lmp, _ = live_deck(scene, _positions(scene.system.n_particles, edge), then=None)
-    lmp.command("unfix kinetics")
-    # a shear-like motion (0.001 z per step along x): the pair separations change every step
-    lmp.command("variable mts_vx atom 0.001*z/dt")
-    lmp.command("fix drift all move variable NULL NULL NULL v_mts_vx NULL NULL")
-    lmp.command("fix record all ave/time 1 1 1 c_mag_virial[*] file mag_virial.txt format ' %.17g'")
-    lmp.command("run 9 post no")
-    lmp.command("unfix record")  # flushes and closes the file
-    rows = np.loadtxt("mag_virial.txt")
-    seen = {int(r[0]): r[1:] for r in rows}
-    assert sorted(seen) == list(range(10))
-    for fresh in (0, 4, 8):
-        reused = [fresh + 1, fresh + 2, fresh + 3] if fresh < 8 else [9]
-        for step in reused:
-            assert np.array_equal(seen[step], seen[fresh]), (fresh, step)
-    assert not np.allclose(seen[4], seen[3], rtol=1e-9, atol=0)
-    assert not np.allclose(seen[8], seen[7], rtol=1e-9, atol=0)
+    lmp, deck = live_deck(scene, _positions(scene.system.n_particles, edge), then=None)
+    lmp.command("thermo 100")
+    lmp.command("run 0 post no")
+    x0, f0 = by_id(lmp, "x"), by_id(lmp, "f")
+    lmp.command("run 3 post no")
+    return x0, f0, by_id(lmp, "x"), edge, float(deck.context["dt"])
+
+
+def test_reused_forces_move_the_atoms_between_evaluations(make_scene, live_deck, by_id):
+    """K = 4: steps 1 and 2 apply the stored forces of step 0 (the moves of steps 1-3 all
+    use F(x0)), so x3 = x0 + 3 dt F(x0) / xi exactly (xi = 1); with K = 1 the forces of
+    x1 and x2 move the atoms, and x3 is another. (A step where energies or virials are asked
+    for, a sample, evaluates afresh: the tests above and in test_flip_and_routes.py.)"""
+    x0, f0, x3, edge, dt = _three_steps(make_scene, live_deck, by_id, 4)
+    assert np.abs(f0).max() > 0
+
+    def gap(a, b):
+        return np.abs((a - b + edge / 2) % edge - edge / 2).max()
+
+    moved = 3 * dt * np.abs(f0).max()
+    assert gap(x3, x0 + 3 * dt * f0) < 1e-9 * moved
+    x0_1, f0_1, x3_1, _, _ = _three_steps(make_scene, live_deck, by_id, 1)
+    np.testing.assert_array_equal(x0_1, x0)
+    assert gap(x3_1, x0 + 3 * dt * f0) > 1e-6 * moved  # K = 1 is another trajectory: not blind
 
 
 @pytest.fixture(scope="module")

@@ -167,15 +167,16 @@ class FixMrOverdamped : public Fix {
    pair_style mr/dipole CUTOFF [every K] ; pair_coeff * * CM [CUTOFF]
 
    every K (multiple time stepping): the dipole forces are evaluated on steps
-   with ntimestep % K == 0, on every setup (each `run`), when per-atom energy or
-   virial is requested, and on several MPI ranks on every reneighbouring step;
+   with ntimestep % K == 0, on every setup (each `run`), whenever energy or virial
+   (global or per atom) is requested, i.e. on thermo and dump steps, and on several
+   MPI ranks on every reneighbouring step;
    on the other steps the stored forces of the last evaluation are added again.
    Stored per atom tag as the total force on each owned atom (ghost
    contributions summed onto their owners by this style's own reverse comm),
    so the atom reordering and ghost rebuild of reneighbouring do not matter on
-   one rank. The global energy, the 6-component virial and virial9 of that
-   evaluation are reported again on the reused steps: the virial stays the one
-   of the forces applied. K = 1 is the plain per-step evaluation, unchanged.
+   one rank. The global energy, the 6-component virial and virial9 of the last
+   evaluation are kept for compute mr/dipole/virial on the reused steps. K = 1 is
+   the plain per-step evaluation, unchanged.
    ====================================================================== */
 
 class PairMrDipole : public Pair {
@@ -221,8 +222,15 @@ class PairMrDipole : public Pair {
     }
 
     const int nlocal = atom->nlocal;
-    const int per_atom = (eflag & ENERGY_ATOM) || (vflag & (VIRIAL_ATOM | VIRIAL_CENTROID));
-    int fresh = !stored || update->setupflag || (update->ntimestep % every == 0) || per_atom;
+    // Any energy or virial request (a thermo step: a sample; a dump step with stress/atom)
+    // gets a fresh evaluation at the current positions, so that what a sample reports is
+    // the same with or without a dump: compute stress/atom alone makes LAMMPS ask for
+    // per-atom virials on every thermo step (Modify::addstep_compute), and a sample must
+    // not depend on that. The engine ends a `run` on every sample, and the next run's setup
+    // evaluates afresh at those positions anyway, so the trajectory does not change; a
+    // standalone `lmp` run (one `run`, thermo every sample) evaluates there too, as the engine.
+    const int requested = eflag || vflag;
+    int fresh = !stored || update->setupflag || (update->ntimestep % every == 0) || requested;
     if (comm->nprocs > 1) {
       // atoms change rank only on reneighbouring steps, which every rank shares
       if (neighbor->ago == 0) fresh = 1;
