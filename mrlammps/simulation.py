@@ -27,7 +27,7 @@ from mrlammps.deck import (DECK_FILE, DUMP_FILE, MIN_WINDOW_SAMPLES, VDW_TABLE_F
 from mrlammps.engine import LOG_FILE, TIMESERIES_FILE, check_parallel, describe_environment, mpi_world, run_deck
 from mrlammps.physics import Contacts, Dipoles, VanDerWaals
 from mrlammps.model import mason_number
-from mrlammps.record import SUMMARY_FILE, RunRecord
+from mrlammps.record import SUMMARY_FILE, RunRecord, Units
 from mrlammps.record.results import HEADLINE, format_table, headline, steady_state, warnings_for
 from mrlammps.scene import Scene
 from mrlammps.fileio import atomic_write_text, dumps_toml
@@ -357,7 +357,6 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
     if not frame.empty and rank == 0:
         frame.to_parquet(run_dir / "timeseries.parquet", index=False)
     stats = steady_state(frame, scene.average_from) if not frame.empty else {}
-    steps_per_s = outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan")
     reached = float(frame["time_s"].iloc[-1]) if not frame.empty else 0.0
     summary = {
         "status": outcome.status,
@@ -382,28 +381,9 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
         **_startup_section(scene, frame, reached),
-        "units": {
-            "length_m": deck.derived.length_unit,
-            "force_N": deck.derived.force_unit,
-            "time_s": deck.derived.time_unit,
-            "stress_Pa": deck.derived.stress_unit,
-        },
+        "units": Units.of(deck.derived).as_dict(),
         "derived": deck.derived.as_dict(),
-        "provenance": {
-            "mrlammps": __version__,
-            "physics_version": PHYSICS_VERSION,
-            "lammps_version": outcome.lammps_version,
-            "deck_sha256": deck.sha256,
-            "seed": scene.system.seed,
-            "integrator": deck.integrator,
-            "plugin": deck.plugin_path,
-            "started": started,
-            "wall_s": outcome.wall_s,
-            "steps": outcome.steps_done,
-            "steps_per_s": steps_per_s,
-            "mpi_ranks": nranks,
-            "environment": describe_environment(),
-        },
+        "provenance": _provenance(deck, outcome, started, nranks),
         "files": {
             "deck": "in.lammps",
             "log": LOG_FILE,
@@ -425,6 +405,25 @@ def _startup_section(scene: Scene, frame: pd.DataFrame, reached: float) -> dict[
         return {}
     found = startup_overshoot(frame["time_s"], frame["strain"], frame[HEADLINE], scene.average_from)
     return {"startup": {**found, "stress": HEADLINE}} if found else {}
+
+
+def _provenance(deck: Deck, outcome, started: str, nranks: int) -> dict[str, Any]:
+    """What ran, where and how fast (summary["provenance"])."""
+    return {
+        "mrlammps": __version__,
+        "physics_version": PHYSICS_VERSION,
+        "lammps_version": outcome.lammps_version,
+        "deck_sha256": deck.sha256,
+        "seed": deck.scene.system.seed,
+        "integrator": deck.integrator,
+        "plugin": deck.plugin_path,
+        "started": started,
+        "wall_s": outcome.wall_s,
+        "steps": outcome.steps_done,
+        "steps_per_s": outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan"),
+        "mpi_ranks": nranks,
+        "environment": describe_environment(),
+    }
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:
