@@ -14,7 +14,7 @@ Two integrators share every force routine:
   ``every`` steps (the package's multiple time stepping).
 * ``implicit``: linearly implicit (Rosenbrock-) Euler on the contact springs. With the
   generalized coordinates q = (x, theta) and mobility M = diag(xi, xi_r), each contact's
-  relative displacement of its contact points is s_c = G_c dq - s_img dtilt x_hat, its
+  relative displacement of its contact points is s_c = G_c dq - s_img dtilt x_hat (j's image is x_j + s_img (tilt, 0, Lz)), its
   force -B_c s_c with B_c = k_n n n^T + k_t (I - n n^T) (k_t only while it sticks), and the
   step solves
 
@@ -102,7 +102,7 @@ class State:
 
 def min_image(dr: np.ndarray, box: np.ndarray, tilt: float) -> tuple[np.ndarray, np.ndarray]:
     """Minimum image in the Lees-Edwards box; exact for cut-offs below half the box edge.
-    Returns the vectors and the z-image count s (the image of j is x_j + s (tilt, 0, Lz))."""
+    Returns the vectors and the z-image count s (the image of j is x_j - s (tilt, 0, Lz))."""
     s = np.round(dr[:, 2] / box[2])
     dr = dr.copy()
     dr[:, 0] -= s * tilt
@@ -351,7 +351,7 @@ class Simulation:
         n = len(self.st.x)
         dx = dq[:3 * n].reshape(n, 3)
         ds = dx[c.i] - dx[c.j]
-        ds[:, 0] -= c.s * dtilt
+        ds[:, 0] += c.s * dtilt  # the image of j moves by -s dtilt along x
         if self.p.rotation:
             dth = dq[3 * n:].reshape(n, 3)
             ds += R * np.cross(dth[c.i] + dth[c.j], c.n)
@@ -387,9 +387,9 @@ class Simulation:
         tm, dt, n = self.tm, self.dt, len(self.st.x)
         t0 = time.perf_counter()
         A, (k, Gc, Bc, dof) = assemble(c, n, self.p.rotation, self.mob / dt)
-        # G^T B (s_img dtilt x_hat): the sliding boundary's known displacement of the images
+        # G^T B (s_img dtilt x_hat), s_img = -s: the sliding boundary moves the image of j
         shift = np.zeros((len(k), 3))
-        shift[:, 0] = c.s[k] * dtilt
+        shift[:, 0] = -c.s[k] * dtilt
         b = rhs.copy()
         np.add.at(b, dof, (np.swapaxes(Gc, 1, 2) @ (Bc @ shift[:, :, None]))[:, :, 0])
         tm.assemble += time.perf_counter() - t0
