@@ -288,14 +288,22 @@ def assemble(c: Contacts, n_atoms: int, rotation: bool, diag: np.ndarray):
     rows = np.concatenate([np.repeat(dof, m, axis=1).ravel(), np.arange(ndof)])
     cols = np.concatenate([np.tile(dof, (1, m)).ravel(), np.arange(ndof)])
     A = sp.csr_matrix((np.concatenate([Kc.ravel(), diag]), (rows, cols)), shape=(ndof, ndof))
-    return A, (k, Gc, Bc, dof)
+    # 3 x 3 diagonal blocks (one per sphere and kind of dof) for the block-Jacobi preconditioner
+    D = np.zeros((ndof // 3, 3, 3))
+    D[:, [0, 1, 2], [0, 1, 2]] = diag.reshape(-1, 3)
+    for b in range(m // 3):
+        np.add.at(D, dof[:, 3 * b] // 3, Kc[:, 3 * b:3 * b + 3, 3 * b:3 * b + 3])
+    return A, (k, Gc, Bc, dof, D)
 
 
 class Simulation:
     def __init__(self, st: State, p: Params, dt: float, method: str = "explicit", every: int = 1,
-                 newton: int = 1, solver: str = "cg", rtol: float = 1e-6):
+                 newton: int = 1, solver: str = "cg", rtol: float = 1e-4, precond: str = "block",
+                 guess: str = "previous"):
         self.st, self.p, self.dt, self.method = st, p, dt, method
         self.every, self.newton, self.solver, self.rtol = every, newton, solver, rtol
+        self.precond, self.guess = precond, guess  # CG: "block" / "jacobi"; x0: "previous" dq / "explicit" step
+        self._last_dq = None
         self.pl = PairList(st, p)
         self.tm = Timers()
         self.step_count = 0
@@ -386,7 +394,8 @@ class Simulation:
     def implicit_dq(self, c: Contacts, rhs: np.ndarray, dtilt: float) -> np.ndarray:
         tm, dt, n = self.tm, self.dt, len(self.st.x)
         t0 = time.perf_counter()
-        A, (k, Gc, Bc, dof) = assemble(c, n, self.p.rotation, self.mob / dt)
+        A, (k, Gc, Bc, dof, D) = assemble(c, n, self.p.rotation, self.mob / dt)
+        self._D = D
         # G^T B (s_img dtilt x_hat), s_img = -s: the sliding boundary moves the image of j
         shift = np.zeros((len(k), 3))
         shift[:, 0] = -c.s[k] * dtilt
@@ -394,7 +403,8 @@ class Simulation:
         np.add.at(b, dof, (np.swapaxes(Gc, 1, 2) @ (Bc @ shift[:, :, None]))[:, :, 0])
         tm.assemble += time.perf_counter() - t0
         tm.n_contacts += len(k)
-        dq = self._solve(A, b, dt * rhs / self.mob)
+        guess = self._last_dq if (self.guess == "previous" and self._last_dq is not None) else dt * rhs / self.mob
+        dq = self._solve(A, b, guess)
         for _ in range(self.newton - 1):
             # Newton on the backward-Euler residual; contacts (also new ones) at the iterate
             t0 = time.perf_counter()
@@ -409,9 +419,11 @@ class Simulation:
             t0 = time.perf_counter()
             # backward-Euler residual M dq/dt - M u - F_dip - F_c(iterate) (gen() adds F_dip)
             resid = self.mob * dq / dt - (self.mob * self.flow() + self.gen(Fc1))
-            A1, _ = assemble(c1, n, self.p.rotation, self.mob / dt)
+            A1, extra = assemble(c1, n, self.p.rotation, self.mob / dt)
+            self._D = extra[-1]
             tm.assemble += time.perf_counter() - t0
             dq = dq - self._solve(A1, resid, np.zeros_like(dq))
+        self._last_dq = dq
         return dq
 
     def _solve(self, A, b, x0):
@@ -421,8 +433,12 @@ class Simulation:
             x = spla.spsolve(A.tocsc(), b)
             it = 0
         else:
-            dinv = 1.0 / A.diagonal()
-            M = spla.LinearOperator(A.shape, matvec=lambda v: dinv * v)
+            if self.precond == "block":
+                Dinv = np.linalg.inv(self._D)
+                M = spla.LinearOperator(A.shape, matvec=lambda v: (Dinv @ v.reshape(-1, 3, 1)).ravel())
+            else:
+                dinv = 1.0 / A.diagonal()
+                M = spla.LinearOperator(A.shape, matvec=lambda v: dinv * v)
             count = [0]
             x, info = spla.cg(A, b, x0=x0, rtol=self.rtol, atol=0.0, M=M, maxiter=2000,
                               callback=lambda _: count.__setitem__(0, count[0] + 1))
