@@ -13,7 +13,9 @@ reference (mean over frames +- standard error over frames; and the largest |diff
 the rms position difference from the reference at the end of the window (in d), CG iterations
 per solve and the prototype's wall per unit strain.
 
-    nice -n 15 python bench/implicit/accuracy.py --strain 0.04 --csv bench/implicit/accuracy.csv
+    nice -n 15 python bench/implicit/accuracy.py --strain 0.03 --csv bench/implicit/accuracy.csv
+    nice -n 15 python bench/implicit/accuracy.py --strain 0.01 --frames 0,3,6 --factors 2,5,10,20,50 \
+        --explicit-factors 2 --with-every-step
 """
 
 from __future__ import annotations
@@ -40,8 +42,8 @@ def rms_distance(a, b, box, tilt) -> float:
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--strain", type=float, default=0.05)
-    ap.add_argument("--frames", type=int, default=9)
-    ap.add_argument("--factors", default="2,5,10,20,50")
+    ap.add_argument("--frames", default="0,2,3,5,6,8", help="indices into initial_frames.npz (9 frames)")
+    ap.add_argument("--factors", default="5,10,20,50")
     ap.add_argument("--explicit-factors", default="2,4")
     ap.add_argument("--csv", default=None)
     ap.add_argument("--with-every-step", action="store_true", help="also explicit Euler with dipoles every step")
@@ -56,7 +58,8 @@ def main() -> None:
         schemes.append(("exp K=1", dict(method="explicit", every=1), 1))
     schemes += [(f"exp x{f}", dict(method="explicit", every=1), int(f)) for f in a.explicit_factors.split(",") if f]
     schemes += [(f"imp x{f}", dict(method="implicit"), int(f)) for f in a.factors.split(",")]
-    frames = od.load_frames()[: a.frames]
+    allf = od.load_frames()
+    frames = [allf[int(k)] for k in a.frames.split(",")]
     rows = []
     for fi, st in enumerate(frames):
         ref = None

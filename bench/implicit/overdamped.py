@@ -124,13 +124,23 @@ class PairList:
 
     def build(self, st: State) -> None:
         n = len(st.x)
-        i, j = np.triu_indices(n, 1)
-        dr, _ = min_image(st.x[j] - st.x[i], st.box, st.tilt)
-        r = np.linalg.norm(dr, axis=1)
-        c = r < VDW_CUT + SKIN_C
-        d = r < DIP_CUT + SKIN_D
-        self.ci, self.cj = i[c], j[c]
-        self.di, self.dj = i[d], j[d]
+        ci, cj, di, dj = [], [], [], []
+        for i0 in range(0, n, 100):  # blocks of rows: the brute force stays small in memory
+            rows = np.arange(i0, min(i0 + 100, n))
+            i = np.repeat(rows, n)
+            j = np.tile(np.arange(n), len(rows))
+            keep = j > i
+            i, j = i[keep], j[keep]
+            dr, _ = min_image(st.x[j] - st.x[i], st.box, st.tilt)
+            r = np.linalg.norm(dr, axis=1)
+            c = r < VDW_CUT + SKIN_C
+            d = r < DIP_CUT + SKIN_D
+            ci.append(i[c])
+            cj.append(j[c])
+            di.append(i[d])
+            dj.append(j[d])
+        self.ci, self.cj = np.concatenate(ci), np.concatenate(cj)
+        self.di, self.dj = np.concatenate(di), np.concatenate(dj)
         self.x0 = st.x.copy()
         self.z0 = st.x[:, 2].copy()
         self.t0 = st.t
