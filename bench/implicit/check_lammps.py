@@ -12,7 +12,6 @@ import csv
 import sys
 from pathlib import Path
 
-import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import frames as fr  # noqa: E402

@@ -15,7 +15,7 @@ Two integrators share every force routine:
 * ``implicit``: linearly implicit (Rosenbrock-) Euler on the contact springs. With the
   generalized coordinates q = (x, theta) and mobility M = diag(xi, xi_r), each contact's
   relative displacement of its contact points is s_c = G_c dq - s_img dtilt x_hat (j's image is x_j + s_img (tilt, 0, Lz)), its
-  force -B_c s_c with B_c = k_n n n^T + k_t (I - n n^T) (k_t only while it sticks), and the
+  force -B_c s_c with B_c = k_n n n^T + k_t (I - n n^T) (sliding: mu F_n / |xi| across the slip, 0 along it), and the
   step solves
 
       (M / dt + G^T B G) dq = M u + F(q_n) + G^T B (s_img dtilt x_hat),
@@ -378,7 +378,6 @@ class Simulation:
     def step(self, want_virial: bool = False):
         st, dt, tm = self.st, self.dt, self.tm
         c, Fc, vir = self.evaluate(want_virial)
-        t0 = time.perf_counter()
         dtilt = self.p.gdot * st.box[2] * dt
         rhs = self.mob * self.flow() + self.gen(Fc)
         if self.method == "explicit":
