@@ -171,9 +171,9 @@ def format_duration(seconds: float) -> str:
 
 def cost_line(deck: Deck) -> str:
     """'N steps (dt = ...), estimated wall time ~T on one core' for render and --dry-run."""
-    steps = (f"at most {deck.total_steps} steps (dt from {deck.timestep.dt_s:.3g} s, adapted to the contacts)"
-             if deck.adaptive_timestep else f"{deck.total_steps} steps (dt = {deck.timestep.dt_s:.3g} s")
-    return (f"{steps}, {deck.scene.system.n_particles} spheres), "
+    steps = (f"at most {deck.total_steps} steps (dt from {deck.timestep.dt_s:.3g} s, adapted to the contacts, "
+             if deck.adaptive_timestep else f"{deck.total_steps} steps (dt = {deck.timestep.dt_s:.3g} s, ")
+    return (f"{steps}{deck.scene.system.n_particles} spheres), "
             f"estimated wall time ~{format_duration(estimated_wall_s(deck))} on one core")
 
 
