@@ -214,6 +214,17 @@ def _failure_note(summary: dict, who: str) -> str | None:
     return f"note: {who} {status}{error}"
 
 
+def _structure_is_current(run_dir: Path) -> bool:
+    """The run's structure was analysed from its present dump: structure_summary.json is no
+    older than the dump and the summary holds it (StructureAnalysis.record)."""
+    from mrlammps.record import STRUCTURE_SUMMARY_FILE, RunRecord  # noqa: PLC0415
+
+    kept = run_dir / STRUCTURE_SUMMARY_FILE
+    if not kept.exists() or kept.stat().st_mtime < (run_dir / "dump.lammpstrj").stat().st_mtime:
+        return False
+    return "structure" in RunRecord.load(run_dir).summary
+
+
 def cmd_analyze(args) -> int:
     from mrlammps.analyses.structure import StructureAnalysis  # noqa: PLC0415
     from mrlammps.record import RunRecord  # noqa: PLC0415
@@ -224,13 +235,17 @@ def cmd_analyze(args) -> int:
     if (target / "sweep.json").exists():  # a sweep: every finished run with a dump, then the table
         from mrlammps.studies.sweep import RUNS, run_status, write_results  # noqa: PLC0415
 
-        done = 0
+        done = kept = 0
         for run_dir in sorted((target / RUNS).iterdir()):
             if run_status(run_dir) == "completed" and (run_dir / "dump.lammpstrj").exists():
+                if not args.redo and _structure_is_current(run_dir):
+                    kept += 1  # a sweep's analysis resumes like its runs: done once per dump
+                    continue
                 StructureAnalysis(run_dir).run(verbose=verbose).record()
                 done += 1
         write_results(target)
-        print(f"{target}: analysed {done} runs; structure columns (structure_*) added to results.parquet/.csv")
+        again = f" ({kept} already analysed kept; --redo analyses them again)" if kept else ""
+        print(f"{target}: analysed {done} runs{again}; structure columns (structure_*) added to results.parquet/.csv")
         return 0
     if not RunRecord.exists(target):
         print(f"error: {target} is neither a run directory nor a sweep directory", file=sys.stderr)
@@ -627,6 +642,8 @@ def _add_analysis_commands(sub) -> None:
                        epilog="example:\n  mrlammps analyze runs/a          (or a sweep directory: every run, then the table)")
     p.add_argument("run_dir", help="a run directory or a sweep directory")
     p.add_argument("--quiet", action="store_true", help="no progress bar over the frames")
+    p.add_argument("--redo", action="store_true",
+                   help="a sweep: analyse every run again (default: only runs not analysed since their dump)")
     p.set_defaults(func=cmd_analyze)
 
     p = sub.add_parser("snapshot", help="PNG of one dump frame: side and top views, spheres to scale, by cluster class",

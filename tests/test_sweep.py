@@ -176,6 +176,16 @@ def test_analyze_a_sweep_adds_structure_to_the_table(tmp_path, capsys):
     table = pd.read_parquet(out / "results.parquet")
     assert "structure_contact_number" in table.columns and table["structure_contact_number"].notna().all()
     runs = sorted((out / "runs").iterdir())
+    # a second analyze keeps what was analysed from the same dump; --redo does it again
+    stamps = [(r / "structure_summary.json").stat().st_mtime_ns for r in runs]
+    capsys.readouterr()
+    assert main(["analyze", str(out)]) == 0
+    assert "analysed 0 runs (2 already analysed kept" in capsys.readouterr().out
+    assert [(r / "structure_summary.json").stat().st_mtime_ns for r in runs] == stamps
+    assert pd.read_parquet(out / "results.parquet")["structure_contact_number"].notna().all()
+    assert main(["analyze", str(out), "--redo"]) == 0
+    assert "analysed 2 runs;" in capsys.readouterr().out
+    assert all((r / "structure_summary.json").stat().st_mtime_ns > t for r, t in zip(runs, stamps))
     assert main(["compare", str(runs[0]), str(runs[1]), "-o", str(tmp_path / "c.png")]) == 0
     assert (tmp_path / "c_gr.png").exists() and "structure (steady state)" in capsys.readouterr().out
     assert main(["plot", str(out), "--x", "friction.mu", "--y", "structure_contact_number",
