@@ -9,7 +9,9 @@ import argparse
 import contextlib
 import os
 import re
+import signal
 import sys
+import threading
 from pathlib import Path
 
 from mrlammps import __version__
@@ -744,7 +746,29 @@ def _add_study_commands(sub) -> None:
     p.set_defaults(func=cmd_study)
 
 
+def _terminate_as_interrupt(signum, frame) -> None:
+    """SIGTERM (a batch scheduler's time limit, `kill PID`) does what Ctrl-C does: whichever
+    SIGINT handler is in force (a run's: stop after the current chunk and write the summary;
+    a sweep's: pass it on to the runs in flight, mark them, write the table), else
+    KeyboardInterrupt, even where SIGINT is ignored (a job started in the background)."""
+    handler = signal.getsignal(signal.SIGINT)
+    if callable(handler) and handler is not signal.default_int_handler:
+        handler(signal.SIGINT, frame)
+    else:
+        raise KeyboardInterrupt
+
+
 def main(argv: list[str] | None = None) -> int:
+    if threading.current_thread() is not threading.main_thread():  # signal handlers only there
+        return _main(argv)
+    previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    try:
+        return _main(argv)
+    finally:
+        signal.signal(signal.SIGTERM, previous)  # in-process callers (tests, notebooks) get theirs back
+
+
+def _main(argv: list[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -424,3 +424,43 @@ def test_a_split_deck_runs_under_plain_lammps_with_the_same_step_count(tmp_path)
         lmp.close()
     finally:
         os.chdir(cwd)
+
+
+def test_sigterm_to_a_sweep_alone_stops_it_like_ctrl_c(tmp_path):
+    # a batch scheduler's time limit, or `kill PID`: the process alone, not its group; and a
+    # job started in the background has SIGINT ignored, so SIGTERM is the signal that reaches it
+    out = tmp_path / "s"
+    matrix = matrix_file(tmp_path / "m.toml", '"friction.mu" = [0.2, 0.5, 1.0]', time_s=0.003)
+    proc = cli("sweep", str(matrix), "-o", str(out), "-j", "1", "--quiet", start_new_session=True)
+    try:
+        def second_run_going() -> bool:
+            runs = out / "runs"
+            return (runs.exists() and len(list(runs.glob("*/summary.json"))) == 1
+                    and len(list(runs.glob("*/timeseries.csv"))) == 2)
+        wait_for(second_run_going, 120, "the second run to start")
+        time.sleep(0.3)
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err and "interrupted" in err.strip().splitlines()[-1]
+    assert sorted(pd.read_csv(out / "results.csv")["status"]) == ["completed", "interrupted", "pending"]
+
+
+def test_sigterm_to_a_run_writes_its_summary(tmp_path):
+    out = tmp_path / "r"
+    proc = cli("run", "-o", str(out), "--quiet", *sets(*TINY, "run.time_s=0.02", "run.dump_frames=0"))
+    try:
+        wait_for(lambda: (out / "timeseries.csv").exists()
+                 and (out / "timeseries.csv").read_text().count("\n") > 3, 60, "samples")
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    assert proc.returncode == 1, err
+    assert "Traceback" not in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["status"] == "interrupted" and summary["provenance"]["steps"] > 0
