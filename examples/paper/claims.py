@@ -241,7 +241,14 @@ def claim_linear(fe: pd.DataFrame | None) -> tuple[str, str]:
     lin = np.polyfit(x, y, 1, w=np.sqrt(w))
     quad, cov = np.polyfit(x, y, 2, w=np.sqrt(w), cov="unscaled")
     curv, curv_err = quad[0], math.sqrt(cov[0, 0])
-    ev = (", ".join(f"H {r[H]:g}: {fmt(r['mean'], r['sem'])}" for _, r in means.iterrows())
+    fixed = []  # the sweep's own conditions (it is not the large-friction material)
+    for column, label, scale in (("material.preset", "{}", None), ("friction.mu", "mu = {:g}", 1.0),
+                                 ("material.youngs_modulus_Pa", "E = {:g} GPa", 1e-9)):
+        if column in fe.columns and fe[column].nunique() == 1:
+            value = fe[column].iloc[0]
+            fixed.append(label.format(value if scale is None else float(value) * scale))
+    ev = ((", ".join(fixed) + ", " + f"{int(means['n'].min())} seeds per field: " if fixed else "")
+          + ", ".join(f"H {r[H]:g}: {fmt(r['mean'], r['sem'])}" for _, r in means.iterrows())
           + f"; linear fit slope {lin[0]:.3g} Pa per kA/m; quadratic term {curv:.3g} ± {curv_err:.2g}")
     return ("reproduced" if abs(curv) < 2 * curv_err else "refuted"), ev
 
