@@ -70,6 +70,33 @@ if [ -d "$mv" ]; then
         mrlammps plot "$mv" --x friction.mu --group kinetics.rotation --y "$y" -o "$out/figures/variants-$y-vs-mu.png" >/dev/null
     done
     args+=(--variants "$mv")
+    # The three models on one figure (the default model from the large-friction sweep at the
+    # same field), log stress axis: the variants differ by more than a decade.
+    python - "$lf" "$mv" "$out/figures/models-tau_plate_total_Pa-vs-mu.png" <<'PY'
+import sys
+import matplotlib
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import importlib.util, pathlib
+spec = importlib.util.spec_from_file_location("claims", pathlib.Path("examples/paper/claims.py").resolve())
+claims = importlib.util.module_from_spec(spec); spec.loader.exec_module(claims)
+large, variants = claims.load(sys.argv[1]), claims.by_variant(claims.load(sys.argv[2]))
+h = float(next(iter(variants.values()))[claims.H].iloc[0])
+curves = {"default model (rotation overdamped, no rolling resistance)": large[large[claims.H] == h], **variants}
+fig, ax = plt.subplots(figsize=(7, 4.5))
+for name, table in curves.items():
+    m = claims.seed_means(table, [claims.MU]).sort_values(claims.MU)
+    ax.errorbar(m[claims.MU], m["mean"], yerr=m["sem"], marker="o", capsize=3,
+                label=f"{name}, {int(m['n'].min())}-{int(m['n'].max())} seeds")
+ax.set_yscale("log")
+ax.set_xlabel("friction coefficient mu")
+ax.set_ylabel("plate shear stress tau_plate (Pa)")
+ax.legend(fontsize=7)
+fig.text(0.01, 0.01, f"N = 2000, phi = 0.10, H = {h:g} kA/m (Froehlich-Kennelly chi0 = 10.5), 100 1/s, strain 5, "
+         "averaged over 25-50 ms;\nerror bars: between-seed standard errors (within-run where one seed)", fontsize=7)
+fig.tight_layout(rect=(0, 0.07, 1, 1))
+fig.savefig(sys.argv[3], dpi=150)
+PY
 fi
 for name in rate phi; do
     [ -d "$sweeps/$name" ] && { sweep_tables "$name" "$sweeps/$name"; args+=("--$name" "$sweeps/$name"); }
