@@ -109,15 +109,12 @@ def read_table(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
     numbers, H < 0, a repeated H, M < 0, M(0) != 0 or M decreasing with H."""
     import pandas as pd  # noqa: PLC0415
 
+    from mrlammps.fileio import read_user_csv  # noqa: PLC0415
+
     path = Path(path)
     where = f"field.magnetization_table = {str(path)!r}"
-    if not path.is_file():
-        raise MagnetizationTableError(f"{where}: no such file")
-    try:
-        frame = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise MagnetizationTableError(f"{where}: not a readable CSV file ({exc})".replace("\n", " ")) from None
-    columns = [str(c).strip() for c in frame.columns]
+    frame = read_user_csv(path, where, MagnetizationTableError)
+    columns = list(frame.columns)
     if sorted(columns) != sorted(TABLE_COLUMNS):
         raise MagnetizationTableError(
             f"{where}: columns {columns}; a magnetization table has exactly the columns "

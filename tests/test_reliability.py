@@ -327,17 +327,28 @@ def test_progress_without_a_terminal_is_a_few_plain_lines(tmp_path):
 
 # 4 -------------------------------------------------------------------------------------------
 
-def test_ctrl_c_on_a_sweep_stops_marks_and_writes_the_table(tmp_path):
+def start_sweep_until_its_second_run(tmp_path):
+    """(process, sweep dir, matrix) of a 3-run sweep in its own session, once the first run
+    has finished and the second has started."""
     out = tmp_path / "s"
     matrix = matrix_file(tmp_path / "m.toml", '"friction.mu" = [0.2, 0.5, 1.0]', time_s=0.003)
     proc = cli("sweep", str(matrix), "-o", str(out), "-j", "1", "--quiet", start_new_session=True)
+
+    def second_run_going() -> bool:
+        runs = out / "runs"
+        return (runs.exists() and len(list(runs.glob("*/summary.json"))) == 1
+                and len(list(runs.glob("*/timeseries.csv"))) == 2)
     try:
-        def second_run_going() -> bool:
-            runs = out / "runs"
-            summaries = list(runs.glob("*/summary.json")) if runs.exists() else []
-            series = list(runs.glob("*/timeseries.csv")) if runs.exists() else []
-            return len(summaries) == 1 and len(series) == 2
         wait_for(second_run_going, 120, "the second run to start")
+    except BaseException:
+        os.killpg(proc.pid, signal.SIGKILL)
+        raise
+    return proc, out, matrix
+
+
+def test_ctrl_c_on_a_sweep_stops_marks_and_writes_the_table(tmp_path):
+    proc, out, matrix = start_sweep_until_its_second_run(tmp_path)
+    try:
         time.sleep(0.3)
         sent = time.time()
         os.killpg(proc.pid, signal.SIGINT)  # what Ctrl-C in a terminal does: the whole group
@@ -429,15 +440,8 @@ def test_a_split_deck_runs_under_plain_lammps_with_the_same_step_count(tmp_path)
 def test_sigterm_to_a_sweep_alone_stops_it_like_ctrl_c(tmp_path):
     # a batch scheduler's time limit, or `kill PID`: the process alone, not its group; and a
     # job started in the background has SIGINT ignored, so SIGTERM is the signal that reaches it
-    out = tmp_path / "s"
-    matrix = matrix_file(tmp_path / "m.toml", '"friction.mu" = [0.2, 0.5, 1.0]', time_s=0.003)
-    proc = cli("sweep", str(matrix), "-o", str(out), "-j", "1", "--quiet", start_new_session=True)
+    proc, out, _ = start_sweep_until_its_second_run(tmp_path)
     try:
-        def second_run_going() -> bool:
-            runs = out / "runs"
-            return (runs.exists() and len(list(runs.glob("*/summary.json"))) == 1
-                    and len(list(runs.glob("*/timeseries.csv"))) == 2)
-        wait_for(second_run_going, 120, "the second run to start")
         time.sleep(0.3)
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=60)

@@ -41,6 +41,8 @@ from typing import Any, Callable
 import numpy as np
 import pandas as pd
 
+from mrlammps.fileio import read_user_csv
+
 RATE = "shear.rate_per_s"
 FIELD = "field.H_kA_per_m"
 SEED = "system.seed"
@@ -270,13 +272,7 @@ def read_rheometer_csv(path: str | Path) -> RheometerData:
     stress_err_kPa). The unit is in each name; any other column is refused (FlowCurveError,
     one line naming it and the allowed names)."""
     path = Path(path)
-    if not path.is_file():
-        raise FlowCurveError(f"--data {path}: no such file")
-    try:
-        frame = pd.read_csv(path, comment="#", skipinitialspace=True)
-    except (OSError, UnicodeDecodeError, pd.errors.ParserError, pd.errors.EmptyDataError) as exc:
-        raise FlowCurveError(f"--data {path}: not a readable CSV file ({exc})".replace("\n", " ")) from None
-    frame.columns = [str(c).strip() for c in frame.columns]
+    frame = read_user_csv(path, f"--data {path}", FlowCurveError)
     allowed = ", ".join(DATA_COLUMNS)
     unknown = [c for c in frame.columns if c not in DATA_COLUMNS]
     if unknown:

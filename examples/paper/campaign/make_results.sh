@@ -45,30 +45,35 @@ sweep_tables() {  # NAME DIR: analyse, table, optima
     cp "$2/results.csv" "$out/$1_results.csv"
     [ -f "$2/optima.csv" ] && cp "$2/optima.csv" "$out/$1_optima.csv" || true
 }
+sweep_figures() {  # DIR NAME_PATTERN(%s = the column) "PLOT OPTIONS" COLUMN...: one figure per column
+    local dir=$1 pattern=$2 options=$3
+    shift 3
+    for y in "$@"; do
+        # shellcheck disable=SC2086  # the plot options are words
+        mrlammps plot "$dir" $options --y "$y" -o "$out/figures/$(printf "$pattern" "$y").png" >/dev/null
+    done
+}
 args=(--large "$lf")
 mf="$sweeps/medium-friction"
 if [ -d "$mf" ]; then
     sweep_tables medium_friction "$mf"
-    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa structure_frac_plate; do
-        mrlammps plot "$mf" --x friction.mu --y "$y" -o "$out/figures/medium-$y-vs-mu.png" >/dev/null
-    done
+    sweep_figures "$mf" medium-%s-vs-mu "--x friction.mu" \
+        tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa structure_frac_plate
     args+=(--medium "$mf")
 fi
 fe="$sweeps/fe3o4"
 if [ -d "$fe" ]; then
     sweep_tables fe3o4_field_sweep "$fe"
-    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_paper_total_Pa structure_frac_plate; do
-        mrlammps plot "$fe" --x field.H_kA_per_m --y "$y" -o "$out/figures/fe3o4-$y-vs-H.png" >/dev/null
-    done
+    sweep_figures "$fe" fe3o4-%s-vs-H "--x field.H_kA_per_m" \
+        tau_plate_total_Pa tau_plate_magnetic_Pa tau_paper_total_Pa structure_frac_plate
     args+=(--fe3o4 "$fe")
 fi
 mv="$sweeps/model-variants"
 if [ -d "$mv" ]; then
     sweep_tables model_variants "$mv"
-    for y in tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa tau_paper_total_Pa \
-             structure_mean_abs_dip_deg structure_frac_plate structure_thickness_d; do
-        mrlammps plot "$mv" --x friction.mu --group kinetics.rotation --y "$y" -o "$out/figures/variants-$y-vs-mu.png" >/dev/null
-    done
+    sweep_figures "$mv" variants-%s-vs-mu "--x friction.mu --group kinetics.rotation" \
+        tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa tau_paper_total_Pa \
+        structure_mean_abs_dip_deg structure_frac_plate structure_thickness_d
     args+=(--variants "$mv")
     # The three models on one figure (the default model from the large-friction sweep at the
     # same field), log stress axis: the variants differ by more than a decade.
