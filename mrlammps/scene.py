@@ -545,9 +545,11 @@ class Scene(_Section):
         for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
             if data[section].get(key) == default:
                 del data[section][key]
-        if self.field.magnetization_table is not None:  # the table's content, not only its path
+        if self.field.magnetization_table is not None:  # the table's content, not where it lies
             from mrlammps.magnetization import table_digest  # noqa: PLC0415
 
+            # a run's own copy (simulation.write_resolved_scene) is the same scene as its source
+            del data["field"]["magnetization_table"]
             data["field"]["magnetization_table_sha256"] = table_digest(self.field.magnetization_table)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]

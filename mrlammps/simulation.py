@@ -37,7 +37,11 @@ RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directo
 SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.studies.sweep), kept when a directory is emptied
 # What a run leaves (besides its deck): any of these means the directory holds a run.
 RUN_MARKERS = (SUMMARY_FILE, TIMESERIES_FILE, "timeseries.parquet", LOG_FILE, DUMP_FILE)
-DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE)
+# A measured magnetization curve (field.magnetization = "table") is copied into the run
+# directory and its resolved scene points at the copy: the run directory alone reproduces
+# the run, even after the user's CSV is moved or edited (its sha256 keys the run).
+MAGNETIZATION_TABLE_COPY = "magnetization_table.csv"
+DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE, MAGNETIZATION_TABLE_COPY)
 # Kinds of file mrlammps writes into a run directory (deck, tables, logs, analysis, plots).
 # --overwrite empties a directory only if it holds nothing else: never a user's own files.
 OWN_SUFFIXES = {".lammps", ".lammpstrj", ".table", ".toml", ".csv", ".parquet", ".json", ".png", ".tmp", ".lock"}
@@ -188,8 +192,23 @@ def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, position
     check_sampling(scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, min_window_samples)
     if write:
         deck.write(run_dir)
-        atomic_write_text(run_dir / SCENE_FILE, dumps_toml(scene.resolved(), header=f"resolved scene (mrlammps {__version__})"))
+        write_resolved_scene(scene, run_dir)
     return deck
+
+
+def write_resolved_scene(scene: Scene, run_dir: Path) -> None:
+    """The run's provenance: scene.toml with every field's value, and a copy of the
+    magnetization table it reads (the resolved scene names the copy, relative to itself)."""
+    resolved, header = scene.resolved(), f"resolved scene (mrlammps {__version__})"
+    source = scene.field.magnetization_table
+    if source is not None:
+        copy = run_dir / MAGNETIZATION_TABLE_COPY
+        if Path(source).resolve() != copy.resolve():
+            atomic_write_text(copy, Path(source).read_text())
+        resolved["field"]["magnetization_table"] = MAGNETIZATION_TABLE_COPY
+        # one line: a path with a newline must not end the TOML comment
+        header += f"; magnetization table copied from {str(source)!r}"  # repr: one line, whatever the path
+    atomic_write_text(run_dir / SCENE_FILE, dumps_toml(resolved, header=header))
 
 
 PLAIN_PROGRESS_LINES = 10  # without a terminal: one line per tenth of the run

@@ -86,3 +86,46 @@ def test_two_mu_values_are_compared_by_welch_and_fields_are_never_pooled():
     verdict, evidence = claims.claim_plates(t, None)
     assert verdict == "refuted"
     assert "H = 34 kA/m: reproduced" in evidence and "H = 171 kA/m: refuted" in evidence
+
+
+def _conditions(curves: dict, column: str, noise: float = 3.0):
+    parts = []
+    for value, curve in curves.items():
+        t = table(curve, noise=noise)
+        t[column] = value
+        parts.append(t)
+    return pd.concat(parts, ignore_index=True)
+
+
+def peak(at):
+    return lambda mu: 300.0 + 200 * np.exp(-((mu - at) / 0.6) ** 2)
+
+
+def test_claims_7_and_8_need_an_optimum_and_compare_its_place():
+    rate = "shear.rate_per_s"
+    assert claims.claim_optimum_shift(_conditions({60.0: peak(2.5), 100.0: peak(2.5)}, rate), rate, True)[0] == "reproduced"
+    assert claims.claim_optimum_shift(_conditions({60.0: peak(1.5), 100.0: peak(3.0)}, rate), rate, True)[0] == "refuted"
+    phi = "system.volume_fraction"
+    assert claims.claim_optimum_shift(_conditions({0.1: peak(2.5), 0.2: peak(1.5)}, phi), phi, False)[0] == "reproduced"
+    assert claims.claim_optimum_shift(_conditions({0.1: peak(1.5), 0.2: peak(2.5)}, phi), phi, False)[0] == "refuted"
+
+
+def test_a_flat_or_monotonic_curve_has_no_optimum_to_move():
+    # the largest mean of a flat noisy curve falls somewhere: an argmax is not an optimum
+    rate = "shear.rate_per_s"
+    flat = _conditions({60.0: lambda mu: 300.0, 100.0: lambda mu: 300.0}, rate)
+    verdict, evidence = claims.claim_optimum_shift(flat, rate, True)
+    assert verdict == "inconclusive" and "no optimum" in evidence
+    rising = _conditions({60.0: lambda mu: 300 + 100 * mu, 100.0: peak(2.5)}, rate)
+    verdict, evidence = claims.claim_optimum_shift(rising, rate, True)
+    assert verdict == "refuted" and "grid's end" in evidence
+
+
+def test_the_shared_condition_of_the_rate_phi_sweep_serves_both_claims():
+    t = pd.concat([table(peak(2.5)).assign(**{"shear.rate_per_s": r, "system.volume_fraction": f})
+                   for r, f in ((100.0, 0.10), (60.0, 0.10), (100.0, 0.20))], ignore_index=True)
+    by_rate, by_phi = claims.split_rate_phi(t)
+    assert sorted(by_rate["shear.rate_per_s"].unique()) == [60.0, 100.0]
+    assert set(by_rate["system.volume_fraction"]) == {0.10}
+    assert sorted(by_phi["system.volume_fraction"].unique()) == [0.10, 0.20]
+    assert set(by_phi["shear.rate_per_s"]) == {100.0}

@@ -144,3 +144,23 @@ def test_cli_refuses_a_non_monotone_table_with_one_line(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 2
     assert "must be monotone non-decreasing" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_a_run_keeps_its_own_copy_of_the_table(make_scene, fk_table, plugin_path, tmp_path):
+    """The run directory alone reproduces the run: the resolved scene names the copy, so
+    moving or editing the user's CSV afterwards changes neither the scene nor its key."""
+    from mrlammps import load_run
+    from mrlammps.simulation import run_scene
+
+    scene = make_scene({"field": table_field(fk_table, 34.0), "system": {"n_particles": 8, "volume_fraction": 0.002},
+                        "run": {"time_s": 3e-6}})
+    run_dir = tmp_path / "run"
+    run_scene(scene, run_dir, progress=False, plugin_path=plugin_path)
+    original, key = fk_table.read_text(), scene.content_hash()
+    fk_table.write_text("H_A_per_m,M_A_per_m\n0,0\n1e6,1e3\n")  # the user edits the file afterwards
+    assert (run_dir / "magnetization_table.csv").read_text() == original
+    again = load_run(run_dir).scene
+    assert Path(again.field.magnetization_table) == (run_dir / "magnetization_table.csv").resolve()
+    assert again.content_hash() == key
+    assert moment_magnitude(again) == pytest.approx(float(fk(34e3)), rel=1e-3)  # the law of the run, not the edit
+    assert str(fk_table) in (run_dir / "scene.toml").read_text().splitlines()[0]  # where it came from

@@ -1,7 +1,10 @@
 """The paper's qualitative claims against the campaign's tables (issue 10): claims.csv.
 
-    python examples/paper/claims.py --large SWEEP [--medium SWEEP] [--fe3o4 SWEEP]
-        [--variants SWEEP] [--rate SWEEP] [--phi SWEEP] -o examples/paper/results/
+    python examples/paper/claims.py --large SWEEP [--medium SWEEP ...] [--fe3o4 SWEEP]
+        [--variants SWEEP] [--rate-phi SWEEP | --rate SWEEP --phi SWEEP] -o examples/paper/results/
+
+--medium may be given once per field (medium friction at 34 and at 171 kA/m). --rate-phi is
+campaign/rate_phi.toml's sweep: its 10 % runs answer claim 7, its 100 1/s runs claim 8.
 
 Each SWEEP is a sweep directory (results.csv, with structure_* columns after
 `mrlammps analyze SWEEP`). Every verdict rests on the runs' seeds as replicates: per
@@ -66,6 +69,12 @@ def load(sweep: str | None) -> pd.DataFrame | None:
             section, name = column.split(".")
             table[column] = [getattr(getattr(sc, section), name) for sc in scenes]
     return table
+
+
+def load_all(sweeps: list[str] | None) -> pd.DataFrame | None:
+    """Several sweeps of one study (e.g. medium friction at two fields) as one table."""
+    tables = [t for t in (load(s) for s in sweeps or []) if t is not None]
+    return pd.concat(tables, ignore_index=True) if tables else None
 
 
 def seed_means(table: pd.DataFrame, by: list[str], y: str = Y) -> pd.DataFrame:
@@ -253,25 +262,62 @@ def claim_linear(fe: pd.DataFrame | None) -> tuple[str, str]:
     return ("reproduced" if abs(curv) < 2 * curv_err else "refuted"), ev
 
 
-def optimum_mu(table: pd.DataFrame, by: str) -> dict:
-    out = {}
-    for v, g in table.groupby(by):
-        means = seed_means(g, [MU])
-        best = means.loc[means["mean"].idxmax()]
-        out[v] = (best[MU], best["mean"], best["sem"], int(best["n"]))
-    return out
+def optimum_of(means: pd.DataFrame) -> dict:
+    """The friction coefficient of the largest stress on one curve (seed means against mu),
+    and whether it is an optimum: inside the mu grid and above both ends of the curve at the
+    5 % level (Welch t on the seeds). At the grid's edge, or not significantly above an end,
+    the curve has no optimum (flat or monotonic) and there is nothing to move."""
+    means = means.sort_values(MU).reset_index(drop=True)
+    i = int(means["mean"].idxmax())
+    best, first, last = means.iloc[i], means.iloc[0], means.iloc[-1]
+    p_first = welch(best["values"], first["values"]) if i > 0 else math.nan
+    p_last = welch(best["values"], last["values"]) if i < len(means) - 1 else math.nan
+    interior = 0 < i < len(means) - 1
+    exists = bool(interior and p_first < ALPHA and p_last < ALPHA)
+    return {"mu": float(best[MU]), "mean": best["mean"], "sem": best["sem"], "n": int(best["n"]),
+            "exists": exists, "p_first": p_first, "p_last": p_last, "interior": interior, "curve": means}
+
+
+def _curve_text(opt: dict) -> str:
+    curve = ", ".join(f"mu {r[MU]:g}: {fmt(r['mean'], r['sem'])}" for _, r in opt["curve"].iterrows())
+    if opt["exists"]:
+        shape = f"optimum at mu {opt['mu']:g} (above mu's ends, p = {opt['p_first']:.2g}, {opt['p_last']:.2g})"
+    elif not opt["interior"]:
+        shape = f"no optimum: the largest stress is at the grid's end, mu {opt['mu']:g}"
+    else:
+        shape = (f"no optimum: the largest stress (mu {opt['mu']:g}) is not above both ends at 5 % "
+                 f"(p = {opt['p_first']:.2g}, {opt['p_last']:.2g})")
+    return f"{curve}; {shape}"
 
 
 def claim_optimum_shift(table: pd.DataFrame | None, by: str, same: bool) -> tuple[str, str]:
-    if table is None or table[by].nunique() < 2:
+    """Claim 7 (same=True: the optimum stays) or 8 (same=False: it is at a lower mu for the
+    larger value of `by`). Decided only where an optimum exists; a flat or monotonic curve
+    at both values leaves nothing to move: inconclusive, with the curves as evidence."""
+    if table is None or by not in table.columns or table[by].nunique() < 2:
         return "inconclusive", f"the {by} study has not been run at this size yet"
-    opt = optimum_mu(table, by)
-    ev = "; ".join(f"{by} {k:g}: optimum mu {m:g} ({fmt(t, s)}, {n} seeds)" for k, (m, t, s, n) in opt.items())
-    mus = [m for m, *_ in opt.values()]
+    opts = {v: optimum_of(seed_means(g, [MU])) for v, g in table.groupby(by)}
+    seeds = sorted({int(n) for o in opts.values() for n in o["curve"]["n"]})
+    ev = "; ".join(f"{by} {v:g}: {_curve_text(o)}" for v, o in opts.items())
+    ev += f" ({'/'.join(map(str, seeds))} seeds per point; the mu grid sets the resolution)"
+    found = {v: o for v, o in opts.items() if o["exists"]}
+    if not found:
+        return "inconclusive", "no optimum in mu at either value, so none to move: " + ev
+    if len(found) < len(opts):
+        return ("refuted" if same else "inconclusive"), "an optimum at one value only: " + ev
+    lo, hi = sorted(found)[0], sorted(found)[-1]
     if same:
-        return ("reproduced" if len(set(mus)) == 1 else "inconclusive"), ev + " (the mu grid sets the resolution)"
-    lo, hi = sorted(opt)[0], sorted(opt)[-1]
-    return ("reproduced" if opt[hi][0] < opt[lo][0] else "refuted"), ev
+        return ("reproduced" if len({o["mu"] for o in found.values()}) == 1 else "refuted"), ev
+    return ("reproduced" if found[hi]["mu"] < found[lo]["mu"] else "refuted"), ev
+
+
+def split_rate_phi(table: pd.DataFrame | None) -> tuple[pd.DataFrame | None, pd.DataFrame | None]:
+    """The claims-7-8 sweep (campaign/rate_phi.toml) shares its 100 1/s, 10 % condition:
+    claim 7 takes the 10 % runs (60 vs 100 1/s), claim 8 the 100 1/s runs (10 vs 20 %)."""
+    if table is None:
+        return None, None
+    rate, phi = "shear.rate_per_s", "system.volume_fraction"
+    return (table[np.isclose(table[phi], 0.10)].copy(), table[np.isclose(table[rate], 100.0)].copy())
 
 
 ROTATION, ROLLING = "kinetics.rotation", "friction.rolling_mu"
@@ -316,12 +362,15 @@ def _combine(verdicts: list[str]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for name in ("large", "medium", "fe3o4", "variants", "rate", "phi"):
-        ap.add_argument(f"--{name}")
+    for name in ("large", "medium", "fe3o4", "variants", "rate", "phi", "rate-phi"):
+        ap.add_argument(f"--{name}", action="append" if name in ("large", "medium") else None)
     ap.add_argument("-o", "--output", default="examples/paper/results")
     ap.add_argument("--conditions", default="", help="prefixed to the evidence of the claims the sweeps answer")
     args = ap.parse_args()
-    large, medium = load(args.large), load(args.medium)
+    large, medium = load_all(args.large), load_all(args.medium)
+    rate_from_both, phi_from_both = split_rate_phi(load(args.rate_phi))
+    rate_table = load(args.rate) if args.rate else rate_from_both
+    phi_table = load(args.phi) if args.phi else phi_from_both
     if large is None:
         raise SystemExit("error: --large SWEEP (with results.csv) is required")
     n, seeds = sizes(large)
@@ -334,8 +383,8 @@ def main() -> None:
                with_variants(claim_optimum(large), claim_optimum, variants),
                with_variants(share(low), share, variants), claim_plates(large, medium),
                with_variants(thicker(large), thicker, variants), claim_linear(load(args.fe3o4)),
-               claim_optimum_shift(load(args.rate), "shear.rate_per_s", same=True),
-               claim_optimum_shift(load(args.phi), "system.volume_fraction", same=False)]
+               claim_optimum_shift(rate_table, "shear.rate_per_s", same=True),
+               claim_optimum_shift(phi_table, "system.volume_fraction", same=False)]
     note = drift_note(large)
     for k, (claim, (verdict, evidence)) in enumerate(zip(CLAIMS, results)):
         if k < 2 and note:

@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # From finished (or partly finished) campaign sweeps to examples/paper/results/: tables,
 # figures and claims.csv. Usage: bash examples/paper/campaign/make_results.sh SWEEPS_DIR
-# (SWEEPS_DIR holds large-friction/ and, where run, medium-friction/, fe3o4/, model-variants/,
-# rate/, phi/).
+# (SWEEPS_DIR holds large-friction/ and, where run, medium-friction/, medium-friction-171/,
+# fe3o4/, model-variants/, rate-phi/ (or rate/ and phi/)).
 set -euo pipefail
 sweeps=${1:?usage: make_results.sh SWEEPS_DIR}
 here=$(cd "$(dirname "$0")/.." && pwd)
@@ -54,13 +54,15 @@ sweep_figures() {  # DIR NAME_PATTERN(%s = the column) "PLOT OPTIONS" COLUMN...:
     done
 }
 args=(--large "$lf")
-mf="$sweeps/medium-friction"
-if [ -d "$mf" ]; then
-    sweep_tables medium_friction "$mf"
-    sweep_figures "$mf" medium-%s-vs-mu "--x friction.mu" \
+for name in medium-friction medium-friction-171; do  # mu 0.2-0.4 at 34 and at 171 kA/m
+    mf="$sweeps/$name"
+    [ -d "$mf" ] || continue
+    sweep_tables "${name//-/_}" "$mf"
+    tag=medium; [ "$name" = medium-friction-171 ] && tag=medium171
+    sweep_figures "$mf" "$tag"-%s-vs-mu "--x friction.mu" \
         tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa structure_frac_plate
     args+=(--medium "$mf")
-fi
+done
 fe="$sweeps/fe3o4"
 if [ -d "$fe" ]; then
     sweep_tables fe3o4_field_sweep "$fe"
@@ -102,6 +104,13 @@ fig.text(0.01, 0.01, f"N = 2000, phi = 0.10, H = {h:g} kA/m (Froehlich-Kennelly 
 fig.tight_layout(rect=(0, 0.07, 1, 1))
 fig.savefig(sys.argv[3], dpi=150)
 PY
+fi
+rp="$sweeps/rate-phi"  # claims 7-8: Ms 366 kA/m, H 171; 60 vs 100 1/s at 10 %, 10 vs 20 % at 100 1/s
+if [ -d "$rp" ]; then
+    sweep_tables rate_phi "$rp"
+    sweep_figures "$rp" rate-phi-%s-vs-mu "--x friction.mu --group system.volume_fraction" \
+        tau_plate_total_Pa tau_plate_tangential_Pa structure_frac_plate structure_mean_abs_dip_deg
+    args+=(--rate-phi "$rp")
 fi
 for name in rate phi; do
     [ -d "$sweeps/$name" ] && { sweep_tables "$name" "$sweeps/$name"; args+=("--$name" "$sweeps/$name"); }
