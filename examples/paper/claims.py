@@ -363,7 +363,8 @@ def _combine(verdicts: list[str]) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     for name in ("large", "medium", "fe3o4", "variants", "rate", "phi", "rate-phi"):
-        ap.add_argument(f"--{name}", action="append" if name in ("large", "medium") else None)
+        several = name in ("large", "medium", "variants")  # one study over several sweeps (fields)
+        ap.add_argument(f"--{name}", nargs="+" if several else None, action="extend" if several else "store")
     ap.add_argument("-o", "--output", default="examples/paper/results")
     ap.add_argument("--conditions", default="", help="prefixed to the evidence of the claims the sweeps answer")
     args = ap.parse_args()
@@ -375,7 +376,7 @@ def main() -> None:
         raise SystemExit("error: --large SWEEP (with results.csv) is required")
     n, seeds = sizes(large)
     rows = []
-    variants = by_variant(load(args.variants))
+    variants = by_variant(load_all(args.variants))
     # claim 1 over 0.2 <= mu <= 1.5 takes the medium-friction runs too (same model, same field)
     low = pd.concat([t for t in (large, medium) if t is not None], ignore_index=True)
     share, thicker = per_field(claim_share), per_field(claim_thicker)

@@ -70,47 +70,35 @@ if [ -d "$fe" ]; then
         tau_plate_total_Pa tau_plate_magnetic_Pa tau_paper_total_Pa structure_frac_plate
     args+=(--fe3o4 "$fe")
 fi
-mv="$sweeps/model-variants"
-if [ -d "$mv" ]; then
-    sweep_tables model_variants "$mv"
-    sweep_figures "$mv" variants-%s-vs-mu "--x friction.mu --group kinetics.rotation" \
+variants=()
+for name in model-variants model-variants-171; do  # rotation none / rolling resistance at 34; none at 171
+    mv="$sweeps/$name"
+    [ -d "$mv" ] || continue
+    sweep_tables "${name//-/_}" "$mv"
+    tag=variants; [ "$name" = model-variants-171 ] && tag=variants171
+    sweep_figures "$mv" "$tag"-%s-vs-mu "--x friction.mu --group kinetics.rotation" \
         tau_plate_total_Pa tau_plate_magnetic_Pa tau_plate_normal_Pa tau_plate_tangential_Pa tau_paper_total_Pa \
         structure_mean_abs_dip_deg structure_frac_plate structure_thickness_d
-    args+=(--variants "$mv")
-    # The three models on one figure (the default model from the large-friction sweep at the
-    # same field), log stress axis: the variants differ by more than a decade.
-    python - "$lf" "$mv" "$out/figures/models-tau_plate_total_Pa-vs-mu.png" <<'PY'
-import sys
-import matplotlib
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt
-import importlib.util, pathlib
-spec = importlib.util.spec_from_file_location("claims", pathlib.Path("examples/paper/claims.py").resolve())
-claims = importlib.util.module_from_spec(spec); spec.loader.exec_module(claims)
-large, variants = claims.load(sys.argv[1]), claims.by_variant(claims.load(sys.argv[2]))
-h = float(next(iter(variants.values()))[claims.H].iloc[0])
-curves = {"default model (rotation overdamped, no rolling resistance)": large[large[claims.H] == h], **variants}
-fig, ax = plt.subplots(figsize=(7, 4.5))
-for name, table in curves.items():
-    m = claims.seed_means(table, [claims.MU]).sort_values(claims.MU)
-    ax.errorbar(m[claims.MU], m["mean"], yerr=m["sem"], marker="o", capsize=3,
-                label=f"{name}, {int(m['n'].min())}-{int(m['n'].max())} seeds")
-ax.set_yscale("log")
-ax.set_xlabel("friction coefficient mu")
-ax.set_ylabel("plate shear stress tau_plate (Pa)")
-ax.legend(fontsize=7)
-fig.text(0.01, 0.01, f"N = 2000, phi = 0.10, H = {h:g} kA/m (Froehlich-Kennelly chi0 = 10.5), 100 1/s, strain 5, "
-         "averaged over 25-50 ms;\nerror bars: between-seed standard errors (within-run where one seed)", fontsize=7)
-fig.tight_layout(rect=(0, 0.07, 1, 1))
-fig.savefig(sys.argv[3], dpi=150)
-PY
+    variants+=("$mv")
+done
+figures="python $here/campaign/figures.py"
+if [ ${#variants[@]} -gt 0 ]; then
+    args+=(--variants "${variants[@]}")
+    # the models on one figure per field, log stress axis: they differ by more than a decade
+    $figures models "$out/figures/models-tau_plate_total_Pa-vs-mu.png" --large "$lf" --variants "${variants[@]}"
 fi
+mediums=()
+for name in medium-friction medium-friction-171; do [ -d "$sweeps/$name" ] && mediums+=("$sweeps/$name"); done
+[ ${#mediums[@]} -gt 0 ] && $figures split "$out/figures/medium-split-vs-mu.png" --large "$lf" --medium "${mediums[@]}"
+[ -d "$sweeps/strain10" ] && { sweep_tables strain10 "$sweeps/strain10"
+    $figures strain "$out/figures/strain10-vs-strain5.png" --large "$lf" --long "$sweeps/strain10"; }
 rp="$sweeps/rate-phi"  # claims 7-8: Ms 366 kA/m, H 171; 60 vs 100 1/s at 10 %, 10 vs 20 % at 100 1/s
 if [ -d "$rp" ]; then
     sweep_tables rate_phi "$rp"
     sweep_figures "$rp" rate-phi-%s-vs-mu "--x friction.mu --group system.volume_fraction" \
         tau_plate_total_Pa tau_plate_tangential_Pa structure_frac_plate structure_mean_abs_dip_deg
     args+=(--rate-phi "$rp")
+    $figures optimum "$out/figures/rate-phi-optimum.png" --rate-phi "$rp"
 fi
 for name in rate phi; do
     [ -d "$sweeps/$name" ] && { sweep_tables "$name" "$sweeps/$name"; args+=("--$name" "$sweeps/$name"); }

@@ -1,0 +1,147 @@
+"""The campaign's summary figures that span several sweeps (issue 10), from their results.csv:
+
+    python examples/paper/campaign/figures.py models  OUT.png --large DIR --variants DIR [DIR ...]
+    python examples/paper/campaign/figures.py split   OUT.png --large DIR --medium DIR [DIR ...]
+    python examples/paper/campaign/figures.py optimum OUT.png --rate-phi DIR
+    python examples/paper/campaign/figures.py strain  OUT.png --large DIR --long DIR
+
+Every point is the mean over seeds with its between-seed standard error; every panel is one
+field (never averaged over fields) and every figure states its fixed conditions.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import textwrap
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+import pandas as pd  # noqa: E402
+
+_spec = importlib.util.spec_from_file_location("claims", Path(__file__).resolve().parent.parent / "claims.py")
+claims = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(claims)
+MU, H, Y = claims.MU, claims.H, claims.Y
+COMMON = "N = 2000, d = 300 nm, Ms = 200 kA/m, Froehlich-Kennelly chi0 = 10.5"
+ERRORS = "error bars: between-seed standard errors"
+
+
+def _curve(ax, table: pd.DataFrame, y: str = Y, **style) -> None:
+    m = claims.seed_means(table, [MU], y).sort_values(MU)
+    label = style.pop("label", "")
+    seeds = f"{int(m['n'].min())}" + (f"-{int(m['n'].max())}" if m["n"].max() != m["n"].min() else "")
+    ax.errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=f"{label} ({seeds} seeds)", **style)
+
+
+def _panels(fields, width: float = 5.5):
+    fig, axes = plt.subplots(1, len(fields), figsize=(width * len(fields), 4.3), squeeze=False)
+    return fig, list(axes[0])
+
+
+def _finish(fig, out: str, caption: str) -> None:
+    # wrapped to the figure's width (about 16 characters of 7-point text per inch)
+    fig.text(0.01, 0.01, textwrap.fill(caption, int(fig.get_figwidth() * 16)), fontsize=7, va="bottom")
+    fig.tight_layout(rect=(0, 0.09, 1, 1))
+    fig.savefig(out, dpi=150)
+    print(out)
+
+
+def models(args) -> None:
+    """The default model and each variant against mu, one panel per field, log stress."""
+    large, variants = claims.load_all(args.large), claims.by_variant(claims.load_all(args.variants))
+    fields = sorted({h for t in variants.values() for h in t[H].unique()})
+    fig, axes = _panels(fields)
+    for ax, h in zip(axes, fields):
+        _curve(ax, large[large[H] == h], label="default model (rotation overdamped)")
+        for name, t in variants.items():
+            if (t[H] == h).any():
+                _curve(ax, t[t[H] == h], label=name)
+        ax.set(yscale="log", xlabel="friction coefficient mu", ylabel="tau_plate (Pa)", title=f"H = {h:g} kA/m")
+        ax.legend(fontsize=7)
+    _finish(fig, args.out, f"{COMMON}, phi = 0.10, 100 1/s, strain 5, averaged over 25-50 ms; {ERRORS}")
+
+
+SPLIT = (("tau_plate_total_Pa", "total", "k"), ("tau_plate_magnetic_Pa", "magnetic", "C0"),
+         ("tau_plate_normal_Pa", "normal contact", "C1"), ("tau_plate_tangential_Pa", "tangential (friction)", "C2"),
+         ("tau_plate_vdw_Pa", "van der Waals", "C3"))
+
+
+def split(args) -> None:
+    """The stress split by force type over medium friction (mu 0.2-0.5), one panel per field:
+    the medium-friction sweeps with the large-friction sweep's mu = 0.27 and 0.5."""
+    table = pd.concat([t for t in (claims.load_all(args.large), claims.load_all(args.medium)) if t is not None])
+    table = table[table[MU] <= 0.5 + 1e-9]
+    fields = sorted(table[H].unique())
+    fig, axes = _panels(fields)
+    for ax, h in zip(axes, fields):
+        for y, label, colour in SPLIT:
+            if y in table.columns:
+                _curve(ax, table[table[H] == h], y, label=label, color=colour)
+        ax.axhline(0, color="0.6", lw=0.8)
+        ax.set(xlabel="friction coefficient mu", ylabel="contribution to tau_plate (Pa)", title=f"H = {h:g} kA/m")
+        ax.legend(fontsize=7)
+    _finish(fig, args.out, f"{COMMON}, phi = 0.10, 100 1/s, strain 5, averaged over 25-50 ms; "
+                           f"mu 0.27 and 0.5 from the large-friction sweep; {ERRORS}")
+
+
+def optimum(args) -> None:
+    """Claims 7 and 8: stress against mu at 60 and 100 1/s (10 %), and at 10 and 20 % (100 1/s),
+    each curve also relative to its own mean (the place of an optimum does not need the scale)."""
+    by_rate, by_phi = claims.split_rate_phi(claims.load(args.rate_phi))
+    fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
+    for col, (table, by, fmt) in enumerate(((by_rate, "shear.rate_per_s", "{:g} 1/s, phi 0.10"),
+                                            (by_phi, "system.volume_fraction", "phi {:g}, 100 1/s"))):
+        for value, g in table.groupby(by):
+            m = claims.seed_means(g, [MU]).sort_values(MU)
+            label = fmt.format(value) + f" ({int(m['n'].min())} seeds)"
+            axes[0, col].errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=label)
+            scale = m["mean"].mean()
+            axes[1, col].errorbar(m[MU], m["mean"] / scale, yerr=m["sem"] / scale, marker="o", capsize=3, label=label)
+        axes[0, col].set(ylabel="tau_plate (Pa)", title=f"claim {7 + col}: by {by}")
+        axes[1, col].set(xlabel="friction coefficient mu", ylabel="tau_plate / its mean over mu")
+        for ax in axes[:, col]:
+            ax.axvspan(2.0, 2.75, color="0.9", zorder=0, label="the paper's optimum, 2-2.75" if ax is axes[0, col] else None)
+            ax.legend(fontsize=7)
+    _finish(fig, args.out, "N = 2000, d = 300 nm, Ms = 366 kA/m, H = 171 kA/m, Froehlich-Kennelly chi0 = 10.5, "
+                           f"strain 5 (60 1/s: 83.3 ms), averaged over the second half; {ERRORS}")
+
+
+def strain(args) -> None:
+    """The same conditions at strain 5 (window 25-50 ms) and strain 10 (window 50-100 ms)."""
+    long = claims.load(args.long)
+    h = float(long[H].iloc[0])
+    large = claims.load_all(args.large)
+    large = large[(large[H] == h) & large[MU].isin(long[MU].unique())]
+    fig, ax = plt.subplots(figsize=(6.5, 4.3))
+    for offset, (table, label) in enumerate(((large, "strain 5, averaged over 25-50 ms"),
+                                             (long, "strain 10, averaged over 50-100 ms"))):
+        m = claims.seed_means(table, [MU]).sort_values(MU)
+        ax.errorbar(m[MU] + 0.03 * (offset - 0.5), m["mean"], yerr=m["sem"], marker="os"[offset], capsize=3, ls="none",
+                    label=f"{label} ({int(m['n'].min())} seeds)")
+        for _, r in m.iterrows():
+            ax.plot(np.full(len(r["values"]), r[MU] + 0.03 * (offset - 0.5)), r["values"],
+                    "x", color=f"C{offset}", ms=4, alpha=0.6)
+    ax.set(xlabel="friction coefficient mu", ylabel="tau_plate (Pa)", title=f"H = {h:g} kA/m: window length")
+    ax.legend(fontsize=7)
+    _finish(fig, args.out, f"{COMMON}, phi = 0.10, 100 1/s; x: single seeds; {ERRORS}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("figure", choices=("models", "split", "optimum", "strain"))
+    ap.add_argument("out")
+    for name in ("large", "medium", "variants"):
+        ap.add_argument(f"--{name}", nargs="+")
+    ap.add_argument("--rate-phi")
+    ap.add_argument("--long")
+    args = ap.parse_args()
+    {"models": models, "split": split, "optimum": optimum, "strain": strain}[args.figure](args)
+
+
+if __name__ == "__main__":
+    main()
