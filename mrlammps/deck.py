@@ -208,6 +208,32 @@ def _positions(scene: Scene, dv: Derived, positions_d) -> list[list[str]] | None
     return [[_num(c) for c in row] for row in arr]
 
 
+def _spheres(scene: Scene, dv: Derived, positions_d) -> list[dict[str, Any]] | None:
+    """A polydisperse scene's spheres for the deck (docs/model.md, "Polydispersity"): id, atom
+    type (size class), position (given, or random insertion without overlap at the real
+    diameters), diameter and moment in reduced units, all LAMMPS numbers. None for equal spheres."""
+    sizes = scene.sizes
+    if sizes is None:
+        return None
+    import numpy as np  # noqa: PLC0415
+
+    from mrlammps.model import sphere_moments_red  # noqa: PLC0415
+    from mrlammps.sizes import SizeError, pack  # noqa: PLC0415
+
+    diam = sizes.diameters_m / dv.d
+    if positions_d is None:
+        try:
+            pos = pack(diam, dv.box_edge_red, scene.system.seed)
+        except SizeError as exc:
+            raise DeckError(str(exc)) from None
+    else:
+        pos = np.asarray(positions_d, dtype=float)  # checked by _positions
+    moments = sphere_moments_red(scene, dv) if scene.has_dipoles else None
+    return [{"id": i + 1, "type": int(sizes.class_index[i]) + 1, "x": _num(pos[i, 0]), "y": _num(pos[i, 1]),
+             "z": _num(pos[i, 2]), "diameter": _num(diam[i]),
+             "dipole": None if moments is None else _num(moments[i])} for i in range(len(diam))]
+
+
 # Template variables of a contribution that is absent from the scene.
 _ABSENT = {
     "atom_style": "sphere",
@@ -231,11 +257,13 @@ def quotable_path(path: str | Path, what: str) -> str:
 
 
 def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contribution], *, plugin_path,
-             positions, adaptive: bool, sample_every: int, dump_every: int) -> dict[str, Any]:
+             positions, spheres, adaptive: bool, sample_every: int, dump_every: int) -> dict[str, Any]:
     """Everything the template needs: the scene-wide part here, each contribution's own."""
     pressure_computes = [p for c in physics for p in c.pressure_computes()]
     context = {
         "positions": positions,
+        "spheres": spheres,
+        "n_types": 1 if scene.sizes is None else scene.sizes.n_classes,
         "shear": scene.shear.rate_per_s > 0,
         "thermo_computes": ["c_pair_virial[5]"] + [f"c_{p['id']}[5]" for p in pressure_computes]
         + [t for c in physics for t in c.thermo_computes()],
@@ -312,8 +340,10 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     every_steps = dipole_every_steps(scene, dv)
     physics = contributions(scene, dv, every_steps, use_plugin)
     _check_plugin(physics, use_plugin)
-    context = _context(scene, dv, ts, physics, plugin_path=plugin_path, positions=_positions(scene, dv, positions_d),
-                       adaptive=adaptive, sample_every=sample_every, dump_every=dump_every)
+    positions = _positions(scene, dv, positions_d)
+    spheres = _spheres(scene, dv, positions_d)
+    context = _context(scene, dv, ts, physics, plugin_path=plugin_path, positions=None if spheres else positions,
+                       spheres=spheres, adaptive=adaptive, sample_every=sample_every, dump_every=dump_every)
     template = environment().get_template("scene.lmp.j2")
     body = template.render(**context, file_dir=None, standalone_run_steps=None)
     full = template.render(**context, file_dir=None, standalone_run_steps=run_commands(total_steps))

@@ -70,6 +70,64 @@ def table_text(
     return "\n".join(header + rows) + "\n"
 
 
+# ------------------------------------------------------------ unequal spheres (polydisperse)
+# Hamaker's general form for spheres of radii a, b at centre distance r (s = a + b, t = a - b):
+#     U = -(A/6) [ 2ab/(r^2 - s^2) + 2ab/(r^2 - t^2) + ln((r^2 - s^2)/(r^2 - t^2)) ],
+#     F = -dU/dr = -(A/6) 64 a^3 b^3 r / ((r^2 - s^2)^2 (r^2 - t^2)^2)   (attractive),
+# which for a = b = d/2 is the equal-sphere pair above.
+
+
+def hamaker_energy_pair(r: np.ndarray, a: float, b: float) -> np.ndarray:
+    """U / A of spheres of radii a, b at centre distance r (any one length unit), r > a + b."""
+    r2 = np.asarray(r, dtype=float) ** 2
+    s2, t2 = (a + b) ** 2, (a - b) ** 2
+    return -(1 / 6) * (2 * a * b / (r2 - s2) + 2 * a * b / (r2 - t2) + np.log((r2 - s2) / (r2 - t2)))
+
+
+def hamaker_force_pair(r: np.ndarray, a: float, b: float) -> np.ndarray:
+    """F / A (per unit length), positive = repulsive (LAMMPS sign): -dU/dr of hamaker_energy_pair."""
+    r = np.asarray(r, dtype=float)
+    r2 = r**2
+    return -(1 / 6) * 64 * a**3 * b**3 * r / ((r2 - (a + b) ** 2) ** 2 * (r2 - (a - b) ** 2) ** 2)
+
+
+def pair_keyword(i: int, j: int) -> str:
+    """Section name of the table for atom types i <= j (a fixed pattern: no user text)."""
+    return f"{TABLE_KEYWORD}_{i}_{j}"
+
+
+def pair_tables_text(radii: list[float], *, energy_scale: float, cutoff_d: float, s_min: float, points: int,
+                     note: str = "") -> str:
+    """One `pair_style table` section per pair of size classes i <= j (atom types 1..K) of
+    radii ``radii`` (reduced lengths): the general two-sphere Hamaker interaction, lengths in
+    the reduced unit, evaluated at max(r, s_min (a + b)), cut at cutoff_d (a + b) (the pair's
+    contact distance takes the place of d), shifted to zero at the cut-off."""
+    out = [
+        "# Hamaker van der Waals interaction of unequal spheres, radii a, b (mrlammps, docs/model.md, Polydispersity)",
+        "# U = -(A/6)[2ab/(r^2-(a+b)^2) + 2ab/(r^2-(a-b)^2) + ln((r^2-(a+b)^2)/(r^2-(a-b)^2))], F = -dU/dr,",
+        f"# evaluated at max(r, {s_min} (a+b)); shifted to U(cutoff) = 0; cut off at {cutoff_d} (a+b).",
+        f"# lengths in the reduced unit; energy scale {energy_scale:.10g} (A in these energy units). {note}".rstrip(),
+        "",
+    ]
+    for i, a in enumerate(radii, start=1):
+        for j, b in enumerate(radii, start=1):
+            if j < i:
+                continue
+            contact = a + b
+            r = np.linspace(TABLE_INNER_D * contact, cutoff_d * contact, points)
+            rc = np.maximum(r, s_min * contact)
+            f = hamaker_force_pair(rc, a, b)
+            f_min = float(hamaker_force_pair(s_min * contact, a, b))
+            u = hamaker_energy_pair(rc, a, b) - f_min * np.where(r < s_min * contact, r - s_min * contact, 0.0)
+            u = (u - u[-1]) * energy_scale
+            f = f * energy_scale
+            out += [f"# types {i} {j}: radii {a:.10g}, {b:.10g}", pair_keyword(i, j),
+                    f"N {points} R {r[0]:.10g} {r[-1]:.10g}", ""]
+            out += [f"{k + 1} {ri:.10g} {ui:.12g} {fi:.12g}" for k, (ri, ui, fi) in enumerate(zip(r, u, f))]
+            out.append("")
+    return "\n".join(out)
+
+
 def write_table(path: str | Path, **kwargs) -> Path:
     path = Path(path)
     path.write_text(table_text(**kwargs))

@@ -63,15 +63,18 @@ def temperature(scene) -> float:
     return DEFAULT_TEMPERATURE_K if t is None else t
 
 
-def magnetization(scene, H_A_per_m):
-    """|M| (A/m) of the scene's law at field magnitude H (A/m); scalar or array."""
+def magnetization(scene, H_A_per_m, magnetic_volume_m3: float | None = None):
+    """|M| (A/m) of the scene's law at field magnitude H (A/m); scalar or array.
+    ``magnetic_volume_m3``: V_m of the Langevin law instead of the scene's (a polydisperse
+    sphere's own volume, docs/model.md, "Polydispersity"); the other laws do not use it."""
     H = np.asarray(H_A_per_m, dtype=float)
     f, ms = scene.field, scene.material.saturation_magnetization_A_per_m
     law = f.magnetization
     if law == "saturated":
         M = np.where(H > 0, ms, 0.0)
     elif law == "langevin":
-        xi = MU0 * ms * magnetic_volume(scene) * H / (K_BOLTZMANN * temperature(scene))
+        vm = magnetic_volume(scene) if magnetic_volume_m3 is None else magnetic_volume_m3
+        xi = MU0 * ms * vm * H / (K_BOLTZMANN * temperature(scene))
         M = ms * langevin(xi)
     elif law == "linear":
         mu_f = 1.0 if f.fluid_permeability is None else f.fluid_permeability

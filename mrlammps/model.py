@@ -100,6 +100,10 @@ class Derived:
     time_unit: float  # s
     length_unit: float  # m
     crowding: float
+    # Polydisperse scenes only (None for equal spheres; d above is then the reference D[4,3]):
+    d_min: float | None = None  # m, the smallest sphere (sets the contact and dipolar bounds)
+    d_max: float | None = None  # m, the largest sphere
+    mean_volume_ratio: float | None = None  # <d^3> / d^3: the mean moment over the reference one
 
     # --- reduced (LAMMPS) numbers --------------------------------------------------
     @property
@@ -120,7 +124,32 @@ class Derived:
         return math.sqrt(MU0 * self.moment**2 / (4 * math.pi) / (self.force_unit * self.d**4))
 
     def as_dict(self) -> dict:
-        return asdict(self)
+        out = asdict(self)
+        for key in ("d_min", "d_max", "mean_volume_ratio"):  # equal spheres: as before
+            if out[key] is None:
+                del out[key]
+        return out
+
+    @property
+    def smallest_ratio(self) -> float:
+        """d_min / d (1 for equal spheres)."""
+        return 1.0 if self.d_min is None else self.d_min / self.d
+
+    @property
+    def smallest_drag(self) -> float:
+        """xi of the smallest sphere, 3 pi eta d_min c_h (N s / m)."""
+        return self.drag * self.smallest_ratio
+
+    @property
+    def smallest_k_hertz(self) -> float:
+        """K of a pair of the smallest spheres (N / m^1.5): F = K delta^1.5 with K proportional
+        to sqrt(R_eff) (LAMMPS hertz, fixed k_n)."""
+        return self.k_hertz * math.sqrt(self.smallest_ratio)
+
+    @property
+    def mean_moment(self) -> float:
+        """The mean moment per sphere, A m^2 (the Zeeman energy per particle)."""
+        return self.moment * (1.0 if self.mean_volume_ratio is None else self.mean_volume_ratio)
 
 
 def derive(scene: Scene) -> Derived:
@@ -134,6 +163,13 @@ def derive(scene: Scene) -> Derived:
     xi = 3 * math.pi * scene.fluid.viscosity_Pa_s * d * ch
     xi_r = math.pi * scene.fluid.viscosity_Pa_s * d**3 * ch
     box = (scene.system.n_particles * vp / phi) ** (1 / 3)
+    sizes = scene.sizes
+    poly = {}
+    if sizes is not None:  # docs/model.md, "Polydispersity": d is the reference D[4,3]
+        from mrlammps.sizes import box_edge_m  # noqa: PLC0415
+
+        box = box_edge_m(sizes, phi)
+        poly = {"d_min": sizes.d_min_m, "d_max": sizes.d_max_m, "mean_volume_ratio": sizes.mean_volume_ratio}
     k_hertz = hertz_prefactor(m)
     # Contact force scale for moment-free scenes: the Hertz force at 1e-3 d overlap.
     force_unit = F0 if F0 > 0 else k_hertz * (1e-3 * d) ** 1.5
@@ -150,6 +186,7 @@ def derive(scene: Scene) -> Derived:
         time_unit=d * xi / force_unit,
         length_unit=d,
         crowding=ch,
+        **poly,
     )
 
 
@@ -159,6 +196,26 @@ def moment_magnitude(scene: Scene) -> float:
     if scene.field.H_kA_per_m <= 0:
         return 0.0
     return float(magnetization(scene, scene.field.H_kA_per_m * 1e3))
+
+
+def sphere_moments_red(scene: Scene, dv: Derived):
+    """Reduced moments p_i of a polydisperse scene's spheres (atom order): m_i = M_i V_i with
+    V_i = pi d_i^3 / 6 and M_i the scene's law in the external field, at each sphere's own
+    magnetic volume for the Langevin law without field.magnetic_diameter_m (else one M for
+    all), relative to the reference sphere's moment (Derived.moment_red)."""
+    import numpy as np  # noqa: PLC0415
+
+    sizes = scene.sizes
+    ratio = (sizes.diameters_m / dv.d) ** 3
+    M_ref = moment_magnitude(scene)
+    if M_ref <= 0:
+        return np.zeros_like(ratio)
+    if scene.field.magnetization == "langevin" and scene.field.magnetic_diameter_m is None:
+        H = scene.field.H_kA_per_m * 1e3
+        distinct, index = np.unique(sizes.diameters_m, return_inverse=True)
+        M = np.array([float(magnetization(scene, H, math.pi * di**3 / 6)) for di in distinct])[index]
+        ratio = ratio * M / M_ref
+    return dv.moment_red() * ratio
 
 
 # Mason number (docs/model.md, "Mason number"): viscous over magnetic force. With the force
@@ -208,28 +265,45 @@ def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]
     dv = dv or derive(scene)
     viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_edge**2 / (8 * dv.d)
     f_expected = EXPECTED_FORCE_FACTOR * max(dv.F0, viscous_chain, 1e-300)
-    # Hertz: F = K delta^1.5, k_eff = dF/d delta = 1.5 K^(2/3) F^(1/3)
-    k_eff = 1.5 * dv.k_hertz ** (2 / 3) * f_expected ** (1 / 3)
-    bounds = {"contact stiffness": CONTACT_SAFETY * dv.drag / k_eff}
+    # Hertz: F = K delta^1.5, k_eff = dF/d delta = 1.5 K^(2/3) F^(1/3). Polydisperse: a pair of
+    # the smallest spheres (least drag, softest K ~ sqrt(R_eff): its bound is the lowest,
+    # (d_min/d)^(2/3) of the reference pair's at the same force).
+    k_eff = 1.5 * dv.smallest_k_hertz ** (2 / 3) * f_expected ** (1 / 3)
+    bounds = {"contact stiffness": CONTACT_SAFETY * dv.smallest_drag / k_eff}
     k_rot = resistance_torque_stiffness(scene)
     if k_rot > 0:
         # relative rotation of a pair: d theta/dt = -2 k_rot theta / xi_r, as the contact bound
         bounds["rolling/twisting stiffness"] = CONTACT_SAFETY * dv.drag_rot / k_rot
     if dv.F0 > 0:
-        bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0
+        bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0 / dipolar_pair_factor(dv)
     if scene.shear.rate_per_s > 0:
         bounds["shear strain per step"] = STRAIN_PER_STEP_MAX / scene.shear.rate_per_s
     return bounds
+
+
+def dipolar_pair_factor(dv: Derived) -> float:
+    """Polydisperse dipolar-motion bound: the step must keep the smallest sphere d_s within
+    0.01 d_s per step under the head-to-tail force of a partner d_L = k d_s at contact,
+    3 mu0 m_s m_L / (4 pi ((d_s + d_L)/2)^4). Relative to the reference pair's 0.01 d xi / F0
+    that bound is divided by g(k) = 16 k^3 / (1 + k)^4, largest at k = 3 (1.69): k is
+    d_max / d_min, or 3 when the spread allows it. 1 for equal spheres."""
+    if dv.d_min is None:
+        return 1.0
+    k = min(dv.d_max / dv.d_min, 3.0)
+    return 16 * k**3 / (1 + k) ** 4
 
 
 def contact_bound_from_overlap(dv: Derived, max_overlap_d: float) -> float:
     """Stability bound (s) of the contact springs given the largest overlap reached (in d):
     the Hertz stiffness at FORCE_MARGIN x the force of that overlap (at least MIN_FORCE_FACTOR
     force units), times CONTACT_SAFETY. Same law as the a-priori bound of timestep_bounds."""
-    f_reached = dv.k_hertz * (max(max_overlap_d, 0.0) * dv.d) ** 1.5
+    # polydisperse: the overlap taken on a pair of the smallest spheres, the least stable one
+    # at a given overlap (rate k_eff (1/xi_i + 1/xi_j) ~ R_eff^(-1/2)); equal spheres: as before
+    k = dv.smallest_k_hertz
+    f_reached = k * (max(max_overlap_d, 0.0) * dv.d) ** 1.5
     f_est = FORCE_MARGIN * max(f_reached, MIN_FORCE_FACTOR * dv.force_unit)
-    k_eff = 1.5 * dv.k_hertz ** (2 / 3) * f_est ** (1 / 3)
-    return CONTACT_SAFETY * dv.drag / k_eff
+    k_eff = 1.5 * k ** (2 / 3) * f_est ** (1 / 3)
+    return CONTACT_SAFETY * dv.smallest_drag / k_eff
 
 
 def dipole_every_steps(scene: Scene, dv: Derived | None = None) -> int:

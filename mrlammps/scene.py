@@ -14,7 +14,7 @@ import json
 import math
 import tomllib
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
@@ -48,6 +48,88 @@ class _Section(BaseModel):
     model_config = ConfigDict(extra="forbid", validate_assignment=True, frozen=False, strict=True)
 
 
+# Size classes of a lognormal or long list (atom types; one van der Waals table per pair of
+# classes): 5 classes are 15 tables; at sigma_g = 1.2 truncated at 3 sigma each class spans
+# 22 % in d, so a sphere's diameter is within 11 % of its class's (docs/model.md, "Polydispersity").
+DEFAULT_SIZE_CLASSES = 5
+DEFAULT_TRUNCATION_SIGMAS = 3.0
+MAX_SIZE_CLASSES = 12
+
+_Diameter = Annotated[float, Field(gt=1e-9, le=1e-4)]
+
+
+class SizeDistribution(_Section):
+    """Polydisperse spheres (docs/model.md, "Polydispersity"): each sphere's diameter from a
+    truncated log-normal, a two-size mix, or a given list (inline or a CSV with one column
+    ``diameter_m``). Drawn from system.seed."""
+
+    kind: Literal["lognormal", "bidisperse", "list"] = Field(description="lognormal, bidisperse or list")
+    median_diameter_m: float | None = Field(None, gt=1e-9, le=1e-4, description="lognormal: median diameter, m")
+    geometric_std: float | None = Field(
+        None, ge=1.0, le=3.0, description="lognormal: geometric standard deviation sigma_g = exp(std ln d), >= 1"
+    )
+    truncation_sigmas: float | None = Field(
+        None, ge=1.0, le=5.0,
+        description=f"lognormal: keep median * sigma_g^(+-t) (default {DEFAULT_TRUNCATION_SIGMAS:g})",
+    )
+    size_classes: int | None = Field(
+        None, ge=1, le=MAX_SIZE_CLASSES,
+        description=f"lognormal, list: size classes of the van der Waals tables (default {DEFAULT_SIZE_CLASSES})",
+    )
+    diameters_m: list[_Diameter] | None = Field(
+        None, min_length=1, max_length=2_000_000,
+        description="bidisperse: the two diameters, m; list: one diameter per sphere, m",
+    )
+    number_fractions: list[float] | None = Field(
+        None, min_length=2, max_length=2, description="bidisperse: number fractions of the two sizes (sum 1)"
+    )
+    diameters_csv: str | None = Field(
+        None, min_length=1, max_length=4096,
+        description="list: CSV with one column diameter_m, one row per sphere (relative: to the scene file)",
+    )
+
+    @model_validator(mode="after")
+    def _kind_parameters(self) -> "SizeDistribution":
+        allowed = {
+            "lognormal": {"median_diameter_m", "geometric_std", "truncation_sigmas", "size_classes"},
+            "bidisperse": {"diameters_m", "number_fractions"},
+            "list": {"diameters_m", "diameters_csv", "size_classes"},
+        }[self.kind]
+        problems = [
+            f"{name} = {getattr(self, name)!r} applies only to another kind (now {self.kind!r}); remove it"
+            for name in type(self).model_fields if name != "kind" and getattr(self, name) is not None
+            and name not in allowed
+        ]
+        required = {"lognormal": ["median_diameter_m", "geometric_std"],
+                    "bidisperse": ["diameters_m", "number_fractions"]}.get(self.kind, [])
+        problems += [f"{name} is required for kind = {self.kind!r}" for name in required
+                     if getattr(self, name) is None]
+        if self.kind == "bidisperse":
+            if self.diameters_m is not None and len(self.diameters_m) != 2:
+                problems.append(f"diameters_m: bidisperse needs exactly 2 diameters, got {len(self.diameters_m)}")
+            elif self.diameters_m is not None and self.diameters_m[0] == self.diameters_m[1]:
+                problems.append(f"diameters_m: the two diameters are equal; use material.diameter_m")
+            fr = self.number_fractions
+            if fr is not None:
+                if not all(0.0 < f < 1.0 for f in fr):
+                    problems.append(f"number_fractions = {fr!r}: each must be in (0, 1)")
+                elif abs(sum(fr) - 1.0) > 1e-6:
+                    problems.append(f"number_fractions = {fr!r} sum to {sum(fr):.6g}; allowed: sum 1 (within 1e-6)")
+        if self.kind == "list" and (self.diameters_m is None) == (self.diameters_csv is None):
+            problems.append("kind = 'list' needs exactly one of diameters_m (inline) or diameters_csv (a file)")
+        if problems:
+            raise ValueError("\n".join(problems))
+        return self
+
+    @property
+    def truncation(self) -> float:
+        return DEFAULT_TRUNCATION_SIGMAS if self.truncation_sigmas is None else self.truncation_sigmas
+
+    @property
+    def classes(self) -> int:
+        return DEFAULT_SIZE_CLASSES if self.size_classes is None else self.size_classes
+
+
 class Material(_Section):
     """The spheres (docs/model.md, "Forces")."""
 
@@ -64,12 +146,22 @@ class Material(_Section):
         200e3, ge=0.0, le=2e6, description="saturation magnetization Ms, A/m"
     )
     hamaker_J: float = Field(3e-20, ge=0.0, le=1e-18, description="Hamaker constant A, J (0: no vdW)")
+    size_distribution: SizeDistribution | None = Field(
+        None, description="polydisperse spheres (docs/model.md, Polydispersity); unset: all of diameter_m"
+    )
 
     @model_validator(mode="before")
     @classmethod
     def _apply_preset(cls, data: Any) -> Any:
+        if isinstance(data, dict) and data.get("size_distribution") is not None and "diameter_m" in data:
+            raise ValueError(
+                "material.diameter_m applies only to equal spheres; with material.size_distribution the diameters "
+                "come from the distribution: remove one of them"
+            )
         if isinstance(data, dict) and data.get("preset") in PRESETS:
             merged = dict(PRESETS[data["preset"]])
+            if data.get("size_distribution") is not None:
+                merged.pop("diameter_m")  # the distribution gives the diameters
             merged.update(data)
             return merged
         return data
@@ -511,8 +603,16 @@ class Scene(_Section):
                 "friction.rolling_mu / friction.twisting resist the relative rotation of touching "
                 "spheres, which never rotate with kinetics.rotation = 'none': use rotation = 'overdamped'"
             )
-        box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
-        reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
+        poly = _polydispersity_checks(self)
+        if poly is not None and not isinstance(poly, float):
+            problems += poly
+            raise ValueError("\n".join(problems))
+        if poly is None:
+            box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
+            reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
+        else:  # box edge in units of d_ref; the largest pair reaches vdw_cutoff_d x d_max
+            box_edge_d, reach = poly, max(self.dipole.cutoff_d if self.has_dipoles else 0.0,
+                                          self.run.vdw_cutoff_d * self.sizes.d_max_m / self.material.diameter_m)
         if box_edge_d < 2 * (reach + 0.3):
             problems.append(
                 f"system.n_particles = {self.system.n_particles} at volume fraction "
@@ -533,9 +633,25 @@ class Scene(_Section):
         """Start of the averaging window, s."""
         return self.run.average_from_s if self.run.average_from_s is not None else 0.5 * self.run.time_s
 
+    @property
+    def sizes(self):
+        """The diameters of a polydisperse scene (mrlammps.sizes.Sizes), or None."""
+        if self.material.size_distribution is None:
+            return None
+        from mrlammps.sizes import sizes_of  # noqa: PLC0415
+
+        return sizes_of(self)
+
     def resolved(self) -> dict[str, Any]:
-        """Every field with its value, as plain data (the run's provenance)."""
-        return self.model_dump(mode="json")
+        """Every field with its value, as plain data (the run's provenance). With a size
+        distribution material.diameter_m is the derived reference D[4,3], not a given value:
+        left out (the distribution gives it again)."""
+        data = self.model_dump(mode="json")
+        if self.material.size_distribution is not None:
+            del data["material"]["diameter_m"]
+            data["material"]["size_distribution"] = {
+                k: v for k, v in data["material"]["size_distribution"].items() if v is not None}
+        return data
 
     def content_hash(self) -> str:
         """Stable hash of the resolved scene (keys runs and decks). Fields added after a
@@ -549,6 +665,11 @@ class Scene(_Section):
             from mrlammps.magnetization import table_digest  # noqa: PLC0415
 
             data["field"]["magnetization_table_sha256"] = table_digest(self.field.magnetization_table)
+        if self.material.size_distribution is not None and self.material.size_distribution.diameters_csv:
+            from mrlammps.sizes import csv_digest  # noqa: PLC0415
+
+            data["material"]["size_distribution"]["diameters_csv_sha256"] = csv_digest(
+                self.material.size_distribution.diameters_csv)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
 
@@ -567,7 +688,37 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("shear", "frequency_Hz"): None,
     ("shear", "periods"): None,
     ("field", "magnetization_table"): None,
+    ("material", "size_distribution"): None,
 }
+
+
+def _polydispersity_checks(scene: "Scene") -> list[str] | float | None:
+    """A polydisperse scene (material.size_distribution): its diameters drawn and checked, the
+    reference diameter D[4,3] set as material.diameter_m (the reduced length, and the d of every
+    `_d` field), and what the package does not do with unequal spheres refused. Returns None
+    (monodisperse), the problems, or the box edge in units of d_ref."""
+    if scene.material.size_distribution is None:
+        return None
+    from mrlammps.sizes import SizeError, box_edge_m  # noqa: PLC0415
+
+    try:
+        sizes = scene.sizes
+    except SizeError as exc:
+        return [str(exc)]
+    problems = []
+    w = "material.size_distribution"
+    if scene.field.mutual_induction:
+        problems.append(f"field.mutual_induction = true is solved for equal spheres only: unset it or {w}")
+    if scene.kinetics.normal_force_cap is not None:
+        problems.append(f"kinetics.normal_force_cap is a multiple of the equal-sphere dipole force 2 F0 c_m(d, 0), "
+                        f"undefined for unequal spheres: unset it or {w}")
+    if scene.friction.twisting == "sds":
+        problems.append(f"friction.twisting = 'sds' clips the torque at a fixed length (twisting_mu R_eff of equal "
+                        f"spheres), wrong for unequal pairs: use 'marshall' or 'none' with {w}")
+    if problems:
+        return problems
+    scene.material.__dict__["diameter_m"] = sizes.d_ref_m  # the reduced length (not a given value)
+    return box_edge_m(sizes, scene.system.volume_fraction) / sizes.d_ref_m
 
 
 def _oscillation_checks(scene: "Scene") -> list[str]:
@@ -601,7 +752,7 @@ def _oscillation_checks(scene: "Scene") -> list[str]:
 
 # Scene fields holding a file path: relative paths are relative to the file that gives them
 # (the scene, the matrix), made absolute when it is read (resolve_scene_paths).
-PATH_FIELDS = (("field", "magnetization_table"),)
+PATH_FIELDS = (("field", "magnetization_table"), ("material", "size_distribution", "diameters_csv"))
 
 
 def resolve_path_value(value: Any, base_dir: str | Path) -> Any:
@@ -614,8 +765,10 @@ def resolve_path_value(value: Any, base_dir: str | Path) -> Any:
 def resolve_scene_paths(data: dict[str, Any], base_dir: str | Path) -> dict[str, Any]:
     """``data`` with every path field (PATH_FIELDS) made absolute against ``base_dir``."""
     data = copy.deepcopy(data)
-    for section, key in PATH_FIELDS:
-        node = data.get(section)
+    for *sections, key in PATH_FIELDS:
+        node = data
+        for section in sections:
+            node = node.get(section) if isinstance(node, dict) else None
         if isinstance(node, dict) and key in node:
             node[key] = resolve_path_value(node[key], base_dir)
     return data

@@ -652,7 +652,9 @@ class StructureAnalysis(AnalysisBase):
         self._time_of = step_times_s(self.run_dir)
         self._dt_of = step_dt_s(self.run_dir)  # the last step's dt at a frame (the adaptive step changes it)
         # -mu0 m H per particle (J), as in the run's time series (0 for a summary without moments)
-        self._zeeman_J = zeeman_energy_J(float(record.derived.get("moment", 0.0)), self._scene.field.H_kA_per_m)
+        # polydisperse: the mean moment (the reference one times <d^3> / d^3)
+        moment = float(record.derived.get("moment", 0.0)) * float(record.derived.get("mean_volume_ratio") or 1.0)
+        self._zeeman_J = zeeman_energy_J(moment, self._scene.field.H_kA_per_m)
         sliced = self._sliced_trajectory
         frames = list(sliced.frames) if hasattr(sliced, "frames") else list(range(sliced.start, sliced.stop, sliced.step))
         self._keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]}) if frames else []

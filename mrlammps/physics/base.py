@@ -42,11 +42,16 @@ class PairTerm:
     coeff_args: str
     comment: str
     file: str | None = None  # a file beside the deck that pair_coeff reads
+    # per type pair ("i j", arguments) instead of one `pair_coeff * *` (polydisperse vdW tables)
+    coeff_lines: list[tuple[str, str]] | None = None
 
-    def as_context(self) -> dict[str, str]:
-        out = {"name": self.name, "style_args": self.style_args, "coeff_args": self.coeff_args, "comment": self.comment}
+    def as_context(self) -> dict[str, Any]:
+        out: dict[str, Any] = {"name": self.name, "style_args": self.style_args, "coeff_args": self.coeff_args,
+                               "comment": self.comment}
         if self.file is not None:
             out["file"] = self.file
+        if self.coeff_lines is not None:
+            out["coeff_lines"] = [{"types": t, "args": a} for t, a in self.coeff_lines]
         return out
 
 

@@ -91,7 +91,7 @@ class Dipoles(Contribution):
             )
         # the magnetic energy per particle (J): Zeeman plus the dipole pair energy (without c_m)
         pair_energy = lmp.numpy.extract_compute("mag_energy", sampler.GLOBAL, sampler.SCALAR)
-        zeeman = zeeman_energy_J(self.dv.moment, self.scene.field.H_kA_per_m)
+        zeeman = zeeman_energy_J(self.dv.mean_moment, self.scene.field.H_kA_per_m)
         energy = zeeman + float(pair_energy) * self.dv.energy_unit / sampler.n
         return Reading(tensors={"magnetic": tensor}, columns={"magnetic_energy_per_particle_J": energy})
 

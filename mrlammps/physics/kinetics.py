@@ -18,7 +18,10 @@ class Kinetics(Contribution):
         self.scene, self.use_plugin = scene, use_plugin
 
     def plugin_needs(self) -> list[str]:
-        return ["kinetics.rotation = 'overdamped' (use 'none')"] if self.scene.kinetics.rotation == "overdamped" else []
+        needs = ["kinetics.rotation = 'overdamped' (use 'none')"] if self.scene.kinetics.rotation == "overdamped" else []
+        if self.scene.material.size_distribution is not None:  # fix mr/overdamped ... scale diameter
+            needs.append("material.size_distribution (the per-sphere drag 3 pi eta d_i)")
+        return needs
 
     def context(self) -> dict[str, Any]:
         return {

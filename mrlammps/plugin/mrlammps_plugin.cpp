@@ -45,7 +45,12 @@ using namespace FixConst;
 namespace {
 
 /* ======================================================================
-   fix mr/overdamped XI XIR ROT [xz_rate v_NAME]
+   fix mr/overdamped XI XIR ROT [xz_rate v_NAME] [scale diameter]
+
+   scale diameter (polydisperse spheres): XI and XIR are the drags of a sphere
+   of diameter 1 (the reduced length); sphere i of diameter d_i = 2 radius_i
+   gets the Stokes drags xi_i = XI d_i and xi_r,i = XIR d_i^3 (3 pi eta d and
+   pi eta d^3). Without it every sphere has XI and XIR.
 
    xz_rate v_NAME (oscillatory shear): the xz tilt rate d(xz)/dt is the
    equal-style variable NAME, evaluated at the start of every step and written
@@ -60,13 +65,22 @@ class FixMrOverdamped : public Fix {
  public:
   FixMrOverdamped(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
-    if (narg != 6 && !(narg == 8 && strcmp(arg[6], "xz_rate") == 0))
-      error->all(FLERR, "Illegal fix mr/overdamped command: expected 'fix ID group "
-                        "mr/overdamped XI XIR overdamped|none [xz_rate v_NAME]'");
-    if (narg == 8) {
-      if (strncmp(arg[7], "v_", 2) != 0)
-        error->all(FLERR, "Fix mr/overdamped xz_rate: expected v_NAME (got '{}')", arg[7]);
-      rate_name = &arg[7][2];
+    const char *usage = "Illegal fix mr/overdamped command: expected 'fix ID group "
+                        "mr/overdamped XI XIR overdamped|none [xz_rate v_NAME] [scale diameter]'";
+    if (narg < 6 || (narg - 6) % 2 != 0) error->all(FLERR, usage);
+    for (int iarg = 6; iarg < narg; iarg += 2) {
+      if (strcmp(arg[iarg], "xz_rate") == 0) {
+        if (strncmp(arg[iarg + 1], "v_", 2) != 0)
+          error->all(FLERR, "Fix mr/overdamped xz_rate: expected v_NAME (got '{}')", arg[iarg + 1]);
+        rate_name = &arg[iarg + 1][2];
+      } else if (strcmp(arg[iarg], "scale") == 0) {
+        if (strcmp(arg[iarg + 1], "diameter") != 0)
+          error->all(FLERR, "Fix mr/overdamped scale: expected 'diameter' (got '{}')", arg[iarg + 1]);
+        if (!atom->radius_flag)
+          error->all(FLERR, "Fix mr/overdamped scale diameter needs atom attribute radius");
+        scale_diameter = 1;
+      } else
+        error->all(FLERR, usage);
     }
     xi = utils::numeric(FLERR, arg[3], false, lmp);
     xir = utils::numeric(FLERR, arg[4], false, lmp);
@@ -142,6 +156,7 @@ class FixMrOverdamped : public Fix {
  private:
   double xi, xir;
   int rotate;
+  int scale_diameter = 0;
   std::string rate_name;
   int rate_var = -1;
 
@@ -174,9 +189,11 @@ class FixMrOverdamped : public Fix {
           h_ratelo[0];
       const double uy = h_rate[1] * lamda[1] + h_rate[3] * lamda[2] + h_ratelo[1];
       const double uz = h_rate[2] * lamda[2] + h_ratelo[2];
-      v[i][0] = ux + f[i][0] * inv_xi;
-      v[i][1] = uy + f[i][1] * inv_xi;
-      v[i][2] = uz + f[i][2] * inv_xi;
+      // per-sphere Stokes drag xi d_i (scale diameter), else the common xi
+      const double inv = scale_diameter ? inv_xi / (2.0 * atom->radius[i]) : inv_xi;
+      v[i][0] = ux + f[i][0] * inv;
+      v[i][1] = uy + f[i][1] * inv;
+      v[i][2] = uz + f[i][2] * inv;
     }
 
     double **omega = atom->omega;
@@ -190,9 +207,14 @@ class FixMrOverdamped : public Fix {
       const double inv_xir = 1.0 / xir;
       for (int i = 0; i < nlocal; i++) {
         if (!(mask[i] & groupbit)) continue;
-        omega[i][0] = wx + torque[i][0] * inv_xir;
-        omega[i][1] = wy + torque[i][1] * inv_xir;
-        omega[i][2] = wz + torque[i][2] * inv_xir;
+        double inv = inv_xir;
+        if (scale_diameter) {    // xi_r d_i^3
+          const double di = 2.0 * atom->radius[i];
+          inv = inv_xir / (di * di * di);
+        }
+        omega[i][0] = wx + torque[i][0] * inv;
+        omega[i][1] = wy + torque[i][1] * inv;
+        omega[i][2] = wz + torque[i][2] * inv;
       }
     } else {
       for (int i = 0; i < nlocal; i++) {
