@@ -364,6 +364,7 @@ def _run_scene(scene: Scene, run_dir: str | Path, *, progress: bool, plugin_path
         "scene": scene.name,
         "scene_hash": scene.content_hash(),
         "mason_number": mason_number(scene),  # docs/model.md, "Mason number"
+        **({"size_distribution": scene.sizes.describe()} if scene.sizes is not None else {}),
         "contributions": deck.contributions,
         "headline": headline(stats) if reached >= scene.average_from else {},
         "averaging_window_s": [scene.average_from, reached],
@@ -433,6 +434,15 @@ def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[s
             f"oscillatory shear: gamma(t) = {scene.shear.strain_amplitude:g} sin(2 pi {scene.shear.frequency_Hz:g} Hz t); "
             f"shear.rate_per_s is the peak rate gamma0 omega = {scene.shear.rate_per_s:.4g} 1/s (set from them); "
             "the steady_state means average over the cycles: G', G'' from `mrlammps oscillatory RUN_DIR`"
+        )
+    sizes = scene.sizes
+    if sizes is not None:  # docs/model.md, "Polydispersity"
+        notes.append(
+            f"polydisperse spheres: {sizes.label()}; sampled median {sizes.describe()['sampled_median_diameter_m']:.4g} m, "
+            f"{sizes.d_min_m:.4g}..{sizes.d_max_m:.4g} m; reduced length d = D[4,3] = {sizes.d_ref_m:.4g} m; "
+            f"{sizes.n_classes} size classes for the van der Waals tables (a sphere's diameter within "
+            f"{100 * sizes.class_error:.3g} % of its class's); c_m with the pair's mean diameter (d_i + d_j)/2; "
+            "the time step bounded by the smallest sphere"
         )
     # each contribution's notes (mrlammps.physics), in the order the summary has always had
     for kind in (VanDerWaals, Dipoles, Contacts):

@@ -175,13 +175,19 @@ class Sizes:
 
     def label(self) -> str:
         """A short text for tables and notes."""
-        p = self.parameters
-        if self.kind == "lognormal":
-            return f"lognormal median {p['median_diameter_m']:.4g} m, sigma_g {p['geometric_std']:.4g}"
-        if self.kind == "bidisperse":
-            (a, b), (fa, fb) = p["diameters_m"], p["number_fractions"]
-            return f"bidisperse {a:.4g} m ({fa:.3g}) + {b:.4g} m ({fb:.3g})"
-        return f"list of {self.diameters_m.size} diameters, {self.d_min_m:.4g}..{self.d_max_m:.4g} m"
+        return label_of(self.describe())
+
+
+def label_of(described: dict) -> str:
+    """The short text of a distribution from Sizes.describe() (a summary's "size_distribution")."""
+    p = described
+    if p["kind"] == "lognormal":
+        return (f"lognormal median {p['median_diameter_m']:.4g} m, sigma_g {p['geometric_std']:.4g} "
+                f"(truncated at {p['truncation_sigmas']:g} sigma)")
+    if p["kind"] == "bidisperse":
+        (a, b), (fa, fb) = p["diameters_m"], p["number_fractions"]
+        return f"bidisperse {a:.4g} m ({fa:.3g}) + {b:.4g} m ({fb:.3g})"
+    return f"list of diameters {p['d_min_m']:.4g}..{p['d_max_m']:.4g} m, median {p['sampled_median_diameter_m']:.4g} m"
 
 
 def box_edge_m(sizes: Sizes, volume_fraction: float) -> float:

@@ -70,6 +70,10 @@ class VanDerWaals(Contribution):
 
     def notes(self, deck) -> list[str]:
         run = self.scene.run
+        if self.scene.sizes is not None:
+            return [f"van der Waals between unequal spheres (two-sphere Hamaker form) per pair of size classes, "
+                    f"evaluated at max(r, {run.vdw_min_separation_d} (R_i + R_j)) and cut off at "
+                    f"{run.vdw_cutoff_d} (R_i + R_j)"]
         return [f"van der Waals evaluated at max(r, {run.vdw_min_separation_d} d) and cut off at {run.vdw_cutoff_d} d"]
 
     def read(self, sampler, lmp, frame: SampleFrame) -> Reading:

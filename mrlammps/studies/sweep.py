@@ -375,6 +375,13 @@ def collect(sweep_dir: str | Path) -> pd.DataFrame:
             row["wall_s"] = prov.get("wall_s")
             row["steps_per_s"] = prov.get("steps_per_s")
             row["mason_number"] = _mason_number(s, sweep_dir / run["dir"])
+            if s.get("size_distribution"):  # polydisperse: what was run (docs/model.md, "Polydispersity")
+                from mrlammps.sizes import label_of  # noqa: PLC0415
+
+                dist = s["size_distribution"]
+                row["size_distribution"] = label_of(dist)
+                row["d_ref_m"] = dist.get("d_ref_m")
+                row["sampled_geometric_std"] = dist.get("sampled_geometric_std")
             for name, stat in (s.get("steady_state") or {}).items():
                 row[name] = stat["mean"]
                 row[f"{name}_sem"] = stat["sem"]
