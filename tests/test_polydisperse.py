@@ -162,6 +162,26 @@ def test_free_unequal_spheres_follow_the_flow_and_spin_at_half_the_vorticity(mak
     np.testing.assert_allclose(w[:, 1], 50.0, rtol=1e-9)
 
 
+def test_rotational_drag_per_sphere(make_scene, live_deck, by_id):
+    """A known torque T_i = p_i x E on each moment (LAMMPS fix efield, point dipoles, no
+    charge) turns sphere i at omega_i = T_i / xi_r,i with xi_r,i = pi eta d_i^3 c_h, i.e.
+    d_i^3 / 3 in reduced units: omega_y = 3 p_i E / d_i^3 (the same for both sizes here, since
+    p_i is proportional to d_i^3; a common xi_r would spin the small one 8x slower)."""
+    scene = dimer(make_scene, {"field": {"H_kA_per_m": 34.0}, "kinetics": {"rotation": "overdamped"},
+                               "run": {"timestep_s": 1e-7, "time_s": 1e-7}})
+    dv = derive(scene)
+    x0 = axis_pair(scene, 0.5 * dv.box_edge, 0)  # half a box apart: beyond the 4 d dipole cut-off
+    E = 0.01
+    lmp, deck = live_deck(scene, x0, then=f"fix torque all efield {E} 0.0 0.0\nrun 1")
+    mu = by_id(lmp, "mu")
+    radius = by_id(lmp, "radius")
+    w = by_id(lmp, "omega")
+    expected = 3 * mu[:, 2] * E / (2 * radius) ** 3
+    assert radius[1] / radius[0] == pytest.approx(2.0, rel=1e-12)
+    np.testing.assert_allclose(w[:, 1], expected, rtol=1e-9)
+    np.testing.assert_allclose(w[:, [0, 2]], 0.0, atol=1e-12 * abs(expected).max())
+
+
 # ------------------------------------------------------------------------ time step
 
 
