@@ -273,19 +273,30 @@ BAD = {
 }
 
 
-@pytest.mark.parametrize("case", sorted(BAD))
-def test_bad_size_distribution_is_refused_in_one_line(case, tmp_path):
-    value, needle = BAD[case]
-    scene = tmp_path / "s.toml"
+def _bad_scene(tmp_path: Path, case: str) -> Path:
+    value = BAD[case][0]
+    scene = tmp_path / f"{case.replace(' ', '_')}.toml"
     n = 2 if case == "list length" else 400
     scene.write_text(f'[material]\nsize_distribution = {value}\n[system]\nn_particles = {n}\nvolume_fraction = 0.0005\n'
                      '[field]\nH_kA_per_m = 0.0\n')
-    proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "validate", str(scene)], capture_output=True,
-                          text=True, timeout=120)
-    assert proc.returncode == 2, proc.stdout + proc.stderr
-    assert "Traceback" not in proc.stderr
-    problems = [line for line in (proc.stdout + proc.stderr).splitlines() if line.strip().startswith("- ")]
-    assert len(problems) == 1 and needle in problems[0], proc.stdout + proc.stderr
+    return scene
+
+
+@pytest.mark.parametrize("case", sorted(BAD))
+def test_bad_size_distribution_is_refused_in_one_line(case, tmp_path, capsys):
+    from mrlammps.cli import main
+
+    assert main(["validate", str(_bad_scene(tmp_path, case))]) == 2
+    out = capsys.readouterr()
+    problems = [line for line in (out.out + out.err).splitlines() if line.strip().startswith("- ")]
+    assert len(problems) == 1 and BAD[case][1] in problems[0], out.out + out.err
+
+
+def test_bad_size_distribution_exit_code_from_the_command_line(tmp_path):
+    proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "validate", str(_bad_scene(tmp_path, "fractions"))],
+                          capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr, proc.stdout + proc.stderr
+    assert "number_fractions" in proc.stdout + proc.stderr
 
 
 def test_options_for_equal_spheres_only_are_refused():
@@ -313,3 +324,37 @@ def test_diameter_csv_relative_to_the_scene_and_hashed(tmp_path):
     with pytest.raises(SceneError) as err:
         load_scene(tmp_path / "s.toml")
     assert "diameter_m" in err.value.problems[0]
+
+
+# ------------------------------------------------------------------- end to end
+
+
+def test_polydisperse_run_reports_the_distribution(tmp_path, plugin_path):
+    from conftest import BASE_SCENE, _merge
+    from mrlammps.scene import scene_from_dict
+    from mrlammps.simulation import run_scene
+
+    data = _merge(BASE_SCENE, {
+        "material": {"size_distribution": {"kind": "bidisperse", "diameters_m": [D1, D2],
+                                           "number_fractions": [0.75, 0.25]}, "hamaker_J": 3e-20},
+        "field": {"H_kA_per_m": 34.0}, "shear": {"rate_per_s": 100.0}, "kinetics": {"rotation": "overdamped"},
+        "system": {"n_particles": 40, "volume_fraction": 0.015}, "run": {"time_s": 5e-6}})
+    del data["material"]["diameter_m"]
+    scene = scene_from_dict(data, "bidisperse run")
+    result = run_scene(scene, tmp_path / "run", plugin_path=plugin_path, min_window_samples=2)
+    assert result.ok, result.summary["error"]
+    dist = result.summary["size_distribution"]
+    assert dist["kind"] == "bidisperse" and dist["classes_number_fraction"] == [0.75, 0.25]
+    n1, n2 = 30, 10
+    assert dist["d_ref_m"] == pytest.approx((n1 * D1**4 + n2 * D2**4) / (n1 * D1**3 + n2 * D2**3), rel=1e-12)
+    assert dist["vdw_class_diameter_error"] == 0.0
+    assert any(n.startswith("polydisperse spheres: bidisperse") for n in result.summary["notes"])
+    assert result.summary["derived"]["d_min"] == pytest.approx(D1)
+    assert result.timeseries["max_overlap_d"].max() < 0.05  # stable: no blow-up from the packing
+
+
+def test_the_example_is_valid_and_builds():
+    scene = load_scene(Path(__file__).resolve().parents[1] / "examples" / "polydisperse.toml")
+    assert scene.sizes.kind == "lognormal" and scene.sizes.n_classes == 5
+    deck = build_deck(scene, "/opt/mrlammps/mrlammps_plugin.so")
+    assert "create_box      5 box" in deck.text and deck.text.count("pair_coeff      ") == 15 + 2
