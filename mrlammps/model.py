@@ -273,7 +273,8 @@ def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]
     k_rot = resistance_torque_stiffness(scene)
     if k_rot > 0:
         # relative rotation of a pair: d theta/dt = -2 k_rot theta / xi_r, as the contact bound
-        bounds["rolling/twisting stiffness"] = CONTACT_SAFETY * dv.drag_rot / k_rot
+        # polydisperse: a pair of the smallest spheres, xi_r ~ d_min^3 over k_rot ~ R_eff^2 ~ d_min^2
+        bounds["rolling/twisting stiffness"] = CONTACT_SAFETY * dv.drag_rot / k_rot * dv.smallest_ratio
     if dv.F0 > 0:
         bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0 / dipolar_pair_factor(dv)
     if scene.shear.rate_per_s > 0:
