@@ -647,7 +647,9 @@ class Scene(_Section):
         distribution material.diameter_m is the derived reference D[4,3], not a given value:
         left out (the distribution gives it again)."""
         data = self.model_dump(mode="json")
-        if self.material.size_distribution is not None:
+        if self.material.size_distribution is None:  # equal spheres: the resolved scene (and run key) of before
+            del data["material"]["size_distribution"]
+        else:
             del data["material"]["diameter_m"]
             data["material"]["size_distribution"] = {
                 k: v for k, v in data["material"]["size_distribution"].items() if v is not None}
@@ -659,7 +661,7 @@ class Scene(_Section):
         earlier physics), so that adding them does not change the hash of existing scenes."""
         data = self.resolved()
         for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
-            if data[section].get(key) == default:
+            if key in data[section] and data[section][key] == default:
                 del data[section][key]
         if self.field.magnetization_table is not None:  # the table's content, not only its path
             from mrlammps.magnetization import table_digest  # noqa: PLC0415

@@ -254,6 +254,7 @@ def test_monodisperse_default_deck_is_unchanged():
     assert files == json.loads((DATA / "default_scene_deck_files.json").read_text())
     assert load_scene().content_hash() == "6330d3a318ed8987"
     assert "d_min" not in deck.derived.as_dict()
+    assert "size_distribution" not in load_scene().resolved()["material"]  # the sweep run key's scene part
 
 
 # --------------------------------------------------------------------- bad input
