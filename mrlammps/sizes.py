@@ -209,35 +209,22 @@ def pack(diameters: np.ndarray, box_edge: float, seed: int, maxtry: int = PACKIN
     grid: dict[tuple[int, int, int], list[int]] = {}
     pos = np.zeros((n, 3))
     reach = 1 if ncell >= 3 else ncell  # neighbour cells to scan (all of them in a tiny box)
+    offsets = sorted({(dx % ncell, dy % ncell, dz % ncell) for dx in range(-reach, reach + 1)
+                      for dy in range(-reach, reach + 1) for dz in range(-reach, reach + 1)})
     for i in np.argsort(-d, kind="stable"):
         for _ in range(maxtry):
             p = rng.random(3) * box_edge
-            c = tuple(int(v) % ncell for v in p // cell)
-            ok = True
-            seen: set[tuple[int, int, int]] = set()
-            for dx in range(-reach, reach + 1):
-                for dy in range(-reach, reach + 1):
-                    for dz in range(-reach, reach + 1):
-                        key = ((c[0] + dx) % ncell, (c[1] + dy) % ncell, (c[2] + dz) % ncell)
-                        if key in seen:
-                            continue
-                        seen.add(key)
-                        for j in grid.get(key, ()):
-                            delta = pos[j] - p
-                            delta -= box_edge * np.round(delta / box_edge)
-                            if delta @ delta < (0.5 * (d[i] + d[j])) ** 2:
-                                ok = False
-                                break
-                        if not ok:
-                            break
-                    if not ok:
-                        break
-                if not ok:
-                    break
-            if ok:
-                pos[i] = p
-                grid.setdefault(c, []).append(int(i))
-                break
+            c = [int(v) % ncell for v in p // cell]
+            near = [j for o in offsets
+                    for j in grid.get(((c[0] + o[0]) % ncell, (c[1] + o[1]) % ncell, (c[2] + o[2]) % ncell), ())]
+            if near:
+                delta = pos[near] - p
+                delta -= box_edge * np.round(delta / box_edge)
+                if ((delta**2).sum(axis=1) < (0.5 * (d[i] + d[near])) ** 2).any():
+                    continue
+            pos[i] = p
+            grid.setdefault(tuple(c), []).append(int(i))
+            break
         else:
             raise SizeError(
                 f"random insertion found no room for sphere {i + 1} (d = {d[i]:.4g}) in {maxtry} attempts: "
