@@ -672,6 +672,7 @@ class Scene(_Section):
         if self.material.size_distribution is not None and self.material.size_distribution.diameters_csv:
             from mrlammps.sizes import csv_digest  # noqa: PLC0415
 
+            del data["material"]["size_distribution"]["diameters_csv"]  # its content, not where it lies
             data["material"]["size_distribution"]["diameters_csv_sha256"] = csv_digest(
                 self.material.size_distribution.diameters_csv)
         blob = json.dumps(data, sort_keys=True).encode()

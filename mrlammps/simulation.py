@@ -37,11 +37,14 @@ RUN_LOCK = ".run.lock"  # held (flock) by the process writing into a run directo
 SWEEP_LOCK = ".lock"  # the sweep's per-run lock (mrlammps.studies.sweep), kept when a directory is emptied
 # What a run leaves (besides its deck): any of these means the directory holds a run.
 RUN_MARKERS = (SUMMARY_FILE, TIMESERIES_FILE, "timeseries.parquet", LOG_FILE, DUMP_FILE)
-# A measured magnetization curve (field.magnetization = "table") is copied into the run
-# directory and its resolved scene points at the copy: the run directory alone reproduces
-# the run, even after the user's CSV is moved or edited (its sha256 keys the run).
-MAGNETIZATION_TABLE_COPY = "magnetization_table.csv"
-DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE, MAGNETIZATION_TABLE_COPY)
+# The user's files a scene reads (a measured magnetization curve, a list of diameters) are
+# copied into the run directory and its resolved scene names the copies: the run directory
+# alone reproduces the run, even after the user's CSV is moved or edited (its sha256, not
+# its path, keys the scene: Scene.content_hash).
+USER_FILE_COPIES = {("field", "magnetization_table"): "magnetization_table.csv",
+                    ("material", "size_distribution", "diameters_csv"): "diameters.csv"}
+MAGNETIZATION_TABLE_COPY = USER_FILE_COPIES[("field", "magnetization_table")]
+DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE, *USER_FILE_COPIES.values())
 # Kinds of file mrlammps writes into a run directory (deck, tables, logs, analysis, plots).
 # --overwrite empties a directory only if it holds nothing else: never a user's own files.
 OWN_SUFFIXES = {".lammps", ".lammpstrj", ".table", ".toml", ".csv", ".parquet", ".json", ".png", ".tmp", ".lock"}
@@ -197,17 +200,21 @@ def prepare(scene: Scene, run_dir: str | Path, plugin_path: str | None, position
 
 
 def write_resolved_scene(scene: Scene, run_dir: Path) -> None:
-    """The run's provenance: scene.toml with every field's value, and a copy of the
-    magnetization table it reads (the resolved scene names the copy, relative to itself)."""
+    """The run's provenance: scene.toml with every field's value, and a copy of each user
+    file it reads (USER_FILE_COPIES; the resolved scene names the copy, relative to itself)."""
     resolved, header = scene.resolved(), f"resolved scene (mrlammps {__version__})"
-    source = scene.field.magnetization_table
-    if source is not None:
-        copy = run_dir / MAGNETIZATION_TABLE_COPY
+    for (*sections, key), name in USER_FILE_COPIES.items():
+        node = resolved
+        for section in sections:
+            node = node.get(section) if isinstance(node, dict) else None
+        source = node.get(key) if isinstance(node, dict) else None
+        if source is None:
+            continue
+        copy = run_dir / name
         if Path(source).resolve() != copy.resolve():
             atomic_write_text(copy, Path(source).read_text())
-        resolved["field"]["magnetization_table"] = MAGNETIZATION_TABLE_COPY
-        # one line: a path with a newline must not end the TOML comment
-        header += f"; magnetization table copied from {str(source)!r}"  # repr: one line, whatever the path
+        node[key] = name
+        header += f"; {'.'.join((*sections, key))} copied from {str(source)!r}"  # repr: one line, whatever the path
     atomic_write_text(run_dir / SCENE_FILE, dumps_toml(resolved, header=header))
 
 

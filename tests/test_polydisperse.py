@@ -327,6 +327,27 @@ def test_diameter_csv_relative_to_the_scene_and_hashed(tmp_path):
     assert "diameter_m" in err.value.problems[0]
 
 
+def test_a_run_keeps_its_own_copy_of_the_diameter_list(tmp_path):
+    """As for a magnetization table: the run directory names its copy of the CSV, so the
+    user's later edit changes neither the run's diameters nor its scene hash."""
+    from mrlammps.simulation import write_resolved_scene
+
+    rng = np.random.default_rng(2)
+    (tmp_path / "sizes.csv").write_text("diameter_m\n" + "\n".join(f"{x:.6g}" for x in rng.uniform(2e-7, 4e-7, 400)))
+    (tmp_path / "s.toml").write_text('[material.size_distribution]\nkind = "list"\ndiameters_csv = "sizes.csv"\n'
+                                    "[system]\nn_particles = 400\n")
+    scene = load_scene(tmp_path / "s.toml")
+    key, diameters = scene.content_hash(), scene.sizes.diameters_m.copy()
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    write_resolved_scene(scene, run_dir)
+    (tmp_path / "sizes.csv").write_text("diameter_m\n" + "\n".join(["3e-7"] * 400))
+    again = load_scene(run_dir / "scene.toml")
+    assert Path(again.material.size_distribution.diameters_csv) == (run_dir / "diameters.csv").resolve()
+    assert again.content_hash() == key
+    assert np.array_equal(again.sizes.diameters_m, diameters)
+
+
 # ------------------------------------------------------------------- end to end
 
 
