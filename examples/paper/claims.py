@@ -46,8 +46,9 @@ CLAIMS = [
 ]
 
 
+MS = "material.saturation_magnetization_A_per_m"
 CONDITION_COLUMNS = ("system.n_particles", "field.H_kA_per_m", "friction.mu", "kinetics.rotation",
-                     "friction.rolling_mu", "shear.rate_per_s", "system.volume_fraction")
+                     "friction.rolling_mu", "shear.rate_per_s", "system.volume_fraction", MS)
 
 
 def load(sweep: str | None) -> pd.DataFrame | None:
@@ -298,7 +299,10 @@ def claim_optimum_shift(table: pd.DataFrame | None, by: str, same: bool) -> tupl
         return "inconclusive", f"the {by} study has not been run at this size yet"
     opts = {v: optimum_of(seed_means(g, [MU])) for v, g in table.groupby(by)}
     seeds = sorted({int(n) for o in opts.values() for n in o["curve"]["n"]})
-    ev = "; ".join(f"{by} {v:g}: {_curve_text(o)}" for v, o in opts.items())
+    fixed = [f"{label} {float(table[c].iloc[0]) * scale:g}{unit}" for c, label, scale, unit in
+             ((MS, "Ms", 1e-3, " kA/m"), (H, "H", 1.0, " kA/m"), ("system.n_particles", "N", 1.0, ""))
+             if c in table.columns and table[c].nunique() == 1]
+    ev = (", ".join(fixed) + ": " if fixed else "") + "; ".join(f"{by} {v:g}: {_curve_text(o)}" for v, o in opts.items())
     ev += f" ({'/'.join(map(str, seeds))} seeds per point; the mu grid sets the resolution)"
     found = {v: o for v, o in opts.items() if o["exists"]}
     if not found:
@@ -392,7 +396,11 @@ def main() -> None:
             evidence += note
         if args.conditions and not evidence.startswith("the ") and "not been run" not in evidence:
             evidence = f"{args.conditions}: {evidence}"
-        rows.append({"claim": claim, "verdict": verdict, "n_particles": n, "seeds": seeds, "evidence": evidence})
+        own = {6: (rate_table, "shear.rate_per_s"), 7: (phi_table, "system.volume_fraction")}.get(k)
+        row_seeds = seeds
+        if own and own[0] is not None and len(own[0]):  # claims 7-8 have their own (fewer) seeds
+            row_seeds = str(int(own[0].groupby([MU, own[1]]).size().min()))
+        rows.append({"claim": claim, "verdict": verdict, "n_particles": n, "seeds": row_seeds, "evidence": evidence})
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     with open(out / "claims.csv", "w", newline="") as fh:
