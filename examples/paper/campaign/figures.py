@@ -94,15 +94,16 @@ def optimum(args) -> None:
     each curve also relative to its own mean (the place of an optimum does not need the scale)."""
     by_rate, by_phi = claims.split_rate_phi(claims.load(args.rate_phi))
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
-    for col, (table, by, fmt) in enumerate(((by_rate, "shear.rate_per_s", "{:g} 1/s, phi 0.10"),
-                                            (by_phi, "system.volume_fraction", "phi {:g}, 100 1/s"))):
+    for col, (table, by, fmt, title) in enumerate((
+            (by_rate, "shear.rate_per_s", "{:g} 1/s, phi 0.10", "claim 7: 60 vs 100 1/s at phi = 0.10"),
+            (by_phi, "system.volume_fraction", "phi {:g}, 100 1/s", "claim 8: phi = 0.10 vs 0.20 at 100 1/s"))):
         for value, g in table.groupby(by):
             m = claims.seed_means(g, [MU]).sort_values(MU)
             label = fmt.format(value) + f" ({int(m['n'].min())} seeds)"
             axes[0, col].errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=label)
             scale = m["mean"].mean()
             axes[1, col].errorbar(m[MU], m["mean"] / scale, yerr=m["sem"] / scale, marker="o", capsize=3, label=label)
-        axes[0, col].set(ylabel="tau_plate (Pa)", title=f"claim {7 + col}: by {by}")
+        axes[0, col].set(ylabel="tau_plate (Pa)", title=title)
         axes[1, col].set(xlabel="friction coefficient mu", ylabel="tau_plate / its mean over mu")
         for ax in axes[:, col]:
             ax.axvspan(2.0, 2.75, color="0.9", zorder=0, label="the paper's optimum, 2-2.75" if ax is axes[0, col] else None)
