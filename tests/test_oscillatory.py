@@ -252,3 +252,26 @@ def test_the_oscillatory_examples_validate():
     specs = expand(load_matrix(folder / "amplitude_sweep.toml"))
     amplitudes = sorted(s.scene_data["shear"]["strain_amplitude"] for s in specs)
     assert amplitudes[0] == 0.005 and amplitudes[-1] == 0.5 and len(specs) == 7
+
+
+def test_the_amplitude_sweep_caption_states_the_shared_conditions(tmp_path):
+    """No figure without its conditions: the caption names what every run shares (N, H, mu,
+    the periods) and not the amplitude, which is the axis."""
+    from pathlib import Path
+
+    from mrlammps.analyses.oscillatory import sweep_caption
+    from mrlammps.simulation import write_resolved_scene
+
+    folder = Path(__file__).resolve().parents[1] / "examples" / "oscillatory"
+    dirs = []
+    for gamma0 in (0.01, 0.1):
+        scene = load_scene(folder / "oscillatory.toml", [f"shear.strain_amplitude={gamma0}"])
+        d = tmp_path / f"run{gamma0}"
+        d.mkdir()
+        write_resolved_scene(scene, d)
+        dirs.append(d)
+    agg = pd.DataFrame({"strain_amplitude": [0.01, 0.1], "runs": [1, 1], "frequency_Hz": [25.0, 25.0]})
+    caption = sweep_caption(agg, dirs, "tau_plate_total_Pa")
+    for needle in ("N = 200", "H = 34 kA/m", "mu = 0.27", "f = 25 Hz", "1 run(s) per amplitude"):
+        assert needle in caption, caption
+    assert "0.01" not in caption and "amplitude = " not in caption

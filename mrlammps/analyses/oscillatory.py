@@ -22,6 +22,7 @@ own viscous stress eta gdot is not in it; it would add eta omega to G'' (``solve
 from __future__ import annotations
 
 import math
+import textwrap
 from pathlib import Path
 from typing import Any
 
@@ -240,11 +241,30 @@ def amplitude_sweep(sweep_dir: str | Path, column: str = DEFAULT_STRESS, discard
     agg["G2_sem_Pa"] = np.where(agg["runs"] > 1, spread["G2_Pa"], agg["G2_within_sem_Pa"])
     linear = linear_range_end(agg["strain_amplitude"], agg["G1_Pa"], fraction)
     agg.to_csv(sweep_dir / SWEEP_FILE, index=False)
-    _sweep_plot(agg, linear, sweep_dir / SWEEP_PLOT, column)
+    caption = sweep_caption(agg, [sweep_dir / RUNS / r for r in table["run"]], column)
+    _sweep_plot(agg, linear, sweep_dir / SWEEP_PLOT, caption)
     return agg, linear
 
 
-def _sweep_plot(agg: pd.DataFrame, linear: dict[str, Any], out_png: Path, column: str) -> Path:
+# What an amplitude sweep's caption states when fixed (the steady rate and run time are not
+# conditions of an oscillatory run: its frequency and periods are).
+SWEEP_CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "field.H_kA_per_m", "field.magnetization",
+                        "friction.mu", "kinetics.rotation", "material.preset", "fluid.viscosity_Pa_s", "shear.periods")
+
+
+def sweep_caption(agg: pd.DataFrame, run_dirs: list[Path], column: str) -> str:
+    """The amplitude sweep's conditions (those every run shares) and what the points are."""
+    from mrlammps.analyses.plots import condition, fixed_conditions  # noqa: PLC0415
+
+    fixed = fixed_conditions(run_dirs)
+    shown = ", ".join(condition(k, fixed[k]) for k in SWEEP_CAPTION_FIELDS if k in fixed)
+    seeds = f"{int(agg['runs'].min())}" + (f"-{int(agg['runs'].max())}" if agg["runs"].nunique() > 1 else "")
+    return (f"fixed: {shown or '-'}; first harmonic of {column} at f = {agg['frequency_Hz'].iloc[0]:g} Hz, "
+            f"{seeds} run(s) per amplitude; error bars: between-seed standard error, or the within-run one "
+            "(between periods) for a single run")
+
+
+def _sweep_plot(agg: pd.DataFrame, linear: dict[str, Any], out_png: Path, caption: str) -> Path:
     from mrlammps.analyses.plots import save_figure, subplots  # noqa: PLC0415
 
     fig, ax = subplots(figsize=(6.4, 4.8))
@@ -261,7 +281,6 @@ def _sweep_plot(agg: pd.DataFrame, linear: dict[str, Any], out_png: Path, column
     ax.set_ylabel("modulus (Pa)")
     ax.grid(alpha=0.3, which="both")
     ax.legend(fontsize=8)
-    caption = (f"first harmonic of {column} at f = {agg['frequency_Hz'].iloc[0]:g} Hz; error bars: between-seed "
-               "standard error, or the within-run one for a single run")
-    fig.text(0.01, 0.01, caption, fontsize=8, va="bottom", wrap=True)
-    return save_figure(fig, out_png, caption_lines=2)
+    lines = textwrap.wrap(caption, width=int(6.4 * 72 / 4.6))  # the figure's width in 8 pt characters
+    fig.text(0.01, 0.01, "\n".join(lines), fontsize=8, va="bottom")
+    return save_figure(fig, out_png, caption_lines=len(lines))
