@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pytest
 
 spec = importlib.util.spec_from_file_location("claims", Path(__file__).parent.parent / "examples/paper/claims.py")
 claims = importlib.util.module_from_spec(spec)
@@ -129,3 +130,15 @@ def test_the_shared_condition_of_the_rate_phi_sweep_serves_both_claims():
     assert set(by_rate["system.volume_fraction"]) == {0.10}
     assert sorted(by_phi["system.volume_fraction"].unique()) == [0.10, 0.20]
     assert set(by_phi["shear.rate_per_s"]) == {100.0}
+
+
+def test_the_longer_runs_are_reported_beside_claim_1():
+    t = table(lambda mu: 180.0 * (1.03 if mu >= 1.0 else 1.0), noise=0.5)
+    t = t[t["friction.mu"].isin([0.27, 1.0])].assign(**{"field.H_kA_per_m": 171.0, "run.time_s": 0.1,
+                                                         "shear.rate_per_s": 100.0})
+    note = claims.long_window_note(t)
+    import re
+
+    assert "strain 10" in note and "50-100 ms" in note
+    assert float(re.search(r"([+-][0-9.]+) %", note).group(1)) == pytest.approx(3.0, abs=0.3)
+    assert claims.long_window_note(None) == ""

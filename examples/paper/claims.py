@@ -1,10 +1,13 @@
 """The paper's qualitative claims against the campaign's tables (issue 10): claims.csv.
 
     python examples/paper/claims.py --large SWEEP [--medium SWEEP ...] [--fe3o4 SWEEP]
-        [--variants SWEEP] [--rate-phi SWEEP | --rate SWEEP --phi SWEEP] -o examples/paper/results/
+        [--variants SWEEP] [--rate-phi SWEEP | --rate SWEEP --phi SWEEP] [--long SWEEP]
+        -o examples/paper/results/
 
 --medium may be given once per field (medium friction at 34 and at 171 kA/m). --rate-phi is
 campaign/rate_phi.toml's sweep: its 10 % runs answer claim 7, its 100 1/s runs claim 8.
+--long is campaign/strain10.toml's sweep (claim 1's conditions at strain 10): its numbers are
+added to claim 1's evidence.
 
 Each SWEEP is a sweep directory (results.csv, with structure_* columns after
 `mrlammps analyze SWEEP`). Every verdict rests on the runs' seeds as replicates: per
@@ -137,6 +140,24 @@ def claim_flat(large: pd.DataFrame) -> tuple[str, str]:
                      + f"; {'ANOVA' if len(means) > 2 else 'Welch t'} over mu p = {p:.2g}, range {100 * spread:.1f} % of the mean")
         verdicts.append("reproduced" if p > ALPHA else "refuted")
     return _combine(verdicts), "; ".join(parts)
+
+
+def long_window_note(long: pd.DataFrame | None) -> str:
+    """Claim 1 at a longer strain (campaign/strain10.toml): the same conditions averaged over
+    a later, longer window, so a difference that is start-up relaxation would fade there."""
+    if long is None or not len(long) or long[MU].nunique() < 2:
+        return ""
+    parts = []
+    for h, g in long.groupby(H):
+        means = seed_means(g, [MU]).sort_values(MU)
+        lo, hi = means.iloc[0], means.iloc[-1]
+        p = welch(lo["values"], hi["values"])
+        window = f"{g['run.time_s'].iloc[0] * 500:g}-{g['run.time_s'].iloc[0] * 1e3:g} ms" if "run.time_s" in g else "a longer window"
+        parts.append(f"H = {h:g} kA/m at strain {g['shear.rate_per_s'].iloc[0] * g['run.time_s'].iloc[0]:g} "
+                     f"(averaged over {window}, {int(means['n'].min())} seeds): mu {lo[MU]:g}: {fmt(lo['mean'], lo['sem'])}, "
+                     f"mu {hi[MU]:g}: {fmt(hi['mean'], hi['sem'])}, {100 * (hi['mean'] / lo['mean'] - 1):+.1f} % "
+                     f"(Welch p = {p:.2g}){drift_note(g)}")
+    return " [longer runs: " + "; ".join(parts) + "]"
 
 
 def claim_optimum(large: pd.DataFrame) -> tuple[str, str]:
@@ -366,7 +387,7 @@ def _combine(verdicts: list[str]) -> str:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    for name in ("large", "medium", "fe3o4", "variants", "rate", "phi", "rate-phi"):
+    for name in ("large", "medium", "fe3o4", "variants", "rate", "phi", "rate-phi", "long"):
         several = name in ("large", "medium", "variants")  # one study over several sweeps (fields)
         ap.add_argument(f"--{name}", nargs="+" if several else None, action="extend" if several else "store")
     ap.add_argument("-o", "--output", default="examples/paper/results")
@@ -391,6 +412,7 @@ def main() -> None:
                claim_optimum_shift(rate_table, "shear.rate_per_s", same=True),
                claim_optimum_shift(phi_table, "system.volume_fraction", same=False)]
     note = drift_note(large)
+    results[0] = (results[0][0], results[0][1] + long_window_note(load(args.long)))
     for k, (claim, (verdict, evidence)) in enumerate(zip(CLAIMS, results)):
         if k < 2 and note:
             evidence += note

@@ -39,6 +39,9 @@ for h in sorted({r[0] for r in runs}):
                        stdout=subprocess.DEVNULL)
 PY
 # The other sweeps, where run: their tables and the figures a referee reads.
+finished() {  # DIR: the sweep has at least one completed run (a sweep just started has none)
+    [ -f "$1/results.csv" ] && grep -q ",completed," "$1/results.csv"
+}
 sweep_tables() {  # NAME DIR: analyse, table, optima
     mrlammps analyze "$2" >/dev/null
     mrlammps results "$2" > "$out/$1_results.txt" || true
@@ -56,7 +59,7 @@ sweep_figures() {  # DIR NAME_PATTERN(%s = the column) "PLOT OPTIONS" COLUMN...:
 args=(--large "$lf")
 for name in medium-friction medium-friction-171; do  # mu 0.2-0.4 at 34 and at 171 kA/m
     mf="$sweeps/$name"
-    [ -d "$mf" ] || continue
+    finished "$mf" || continue
     sweep_tables "${name//-/_}" "$mf"
     tag=medium; [ "$name" = medium-friction-171 ] && tag=medium171
     sweep_figures "$mf" "$tag"-%s-vs-mu "--x friction.mu" \
@@ -64,7 +67,7 @@ for name in medium-friction medium-friction-171; do  # mu 0.2-0.4 at 34 and at 1
     args+=(--medium "$mf")
 done
 fe="$sweeps/fe3o4"
-if [ -d "$fe" ]; then
+if finished "$fe"; then
     sweep_tables fe3o4_field_sweep "$fe"
     sweep_figures "$fe" fe3o4-%s-vs-H "--x field.H_kA_per_m" \
         tau_plate_total_Pa tau_plate_magnetic_Pa tau_paper_total_Pa structure_frac_plate
@@ -73,7 +76,7 @@ fi
 variants=()
 for name in model-variants model-variants-171; do  # rotation none / rolling resistance at 34; none at 171
     mv="$sweeps/$name"
-    [ -d "$mv" ] || continue
+    finished "$mv" || continue
     sweep_tables "${name//-/_}" "$mv"
     tag=variants; [ "$name" = model-variants-171 ] && tag=variants171
     sweep_figures "$mv" "$tag"-%s-vs-mu "--x friction.mu --group kinetics.rotation" \
@@ -88,12 +91,12 @@ if [ ${#variants[@]} -gt 0 ]; then
     $figures models "$out/figures/models-tau_plate_total_Pa-vs-mu.png" --large "$lf" --variants "${variants[@]}"
 fi
 mediums=()
-for name in medium-friction medium-friction-171; do [ -d "$sweeps/$name" ] && mediums+=("$sweeps/$name"); done
+for name in medium-friction medium-friction-171; do finished "$sweeps/$name" && mediums+=("$sweeps/$name"); done
 [ ${#mediums[@]} -gt 0 ] && $figures split "$out/figures/medium-split-vs-mu.png" --large "$lf" --medium "${mediums[@]}"
-[ -d "$sweeps/strain10" ] && { sweep_tables strain10 "$sweeps/strain10"
+finished "$sweeps/strain10" && { sweep_tables strain10 "$sweeps/strain10"; args+=(--long "$sweeps/strain10")
     $figures strain "$out/figures/strain10-vs-strain5.png" --large "$lf" --long "$sweeps/strain10"; }
 rp="$sweeps/rate-phi"  # claims 7-8: Ms 366 kA/m, H 171; 60 vs 100 1/s at 10 %, 10 vs 20 % at 100 1/s
-if [ -d "$rp" ]; then
+if finished "$rp"; then
     sweep_tables rate_phi "$rp"
     sweep_figures "$rp" rate-phi-%s-vs-mu "--x friction.mu --group system.volume_fraction" \
         tau_plate_total_Pa tau_plate_tangential_Pa structure_frac_plate structure_mean_abs_dip_deg
