@@ -372,20 +372,7 @@ def test_ctrl_c_on_a_sweep_stops_marks_and_writes_the_table(tmp_path):
 def test_repeated_ctrl_c_on_a_run_still_leaves_a_summary(tmp_path):
     out = tmp_path / "r"
     proc = cli("run", "-o", str(out), "--quiet", *sets(*TINY, "run.time_s=0.02", "run.dump_frames=0"))
-    try:
-        wait_for(lambda: (out / "timeseries.csv").exists()
-                 and (out / "timeseries.csv").read_text().count("\n") > 3, 60, "samples")
-        for _ in range(4):
-            proc.send_signal(signal.SIGINT)
-            time.sleep(0.05)
-        _, err = proc.communicate(timeout=30)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
-    assert proc.returncode == 1, err
-    assert "Traceback" not in err
-    summary = json.loads((out / "summary.json").read_text())
-    assert summary["status"] == "interrupted" and summary["provenance"]["steps"] > 0
+    _stop_after_samples_and_check(proc, out, _sigint_four_times, 30)
 
 
 # 10 ------------------------------------------------------------------------------------------
@@ -456,11 +443,17 @@ def test_sigterm_to_a_sweep_alone_stops_it_like_ctrl_c(tmp_path):
 def test_sigterm_to_a_run_writes_its_summary(tmp_path):
     out = tmp_path / "r"
     proc = cli("run", "-o", str(out), "--quiet", *sets(*TINY, "run.time_s=0.02", "run.dump_frames=0"))
+    _stop_after_samples_and_check(proc, out, lambda p: p.send_signal(signal.SIGTERM), 60)
+
+
+def _stop_after_samples_and_check(proc, out, stop, timeout: float) -> None:
+    """Once the run has written a few samples, ``stop(proc)``; the run must end with exit
+    code 1, no traceback, and an 'interrupted' summary of the steps it made."""
     try:
         wait_for(lambda: (out / "timeseries.csv").exists()
                  and (out / "timeseries.csv").read_text().count("\n") > 3, 60, "samples")
-        proc.send_signal(signal.SIGTERM)
-        _, err = proc.communicate(timeout=60)
+        stop(proc)
+        _, err = proc.communicate(timeout=timeout)
     finally:
         if proc.poll() is None:
             proc.kill()
@@ -468,3 +461,9 @@ def test_sigterm_to_a_run_writes_its_summary(tmp_path):
     assert "Traceback" not in err
     summary = json.loads((out / "summary.json").read_text())
     assert summary["status"] == "interrupted" and summary["provenance"]["steps"] > 0
+
+
+def _sigint_four_times(proc) -> None:
+    for _ in range(4):
+        proc.send_signal(signal.SIGINT)
+        time.sleep(0.05)
