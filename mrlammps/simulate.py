@@ -78,6 +78,7 @@ def run_scene(
     overwrite: bool = False,
     min_window_samples: int = MIN_WINDOW_SAMPLES,
     stop: StopRequest | None = None,
+    threads: int = 1,
 ) -> RunResult:
     """Run one scene into ``run_dir`` and write timeseries.csv/.parquet and summary.json.
     ``plugin_path``: True = build/find the package plugin, False = plain LAMMPS, or a path.
@@ -89,6 +90,8 @@ def run_scene(
     a caller's engine.interrupts.StopRequest, to count signals that came before the run).
     ``min_window_samples``: a run whose averaging window holds fewer samples is refused
     (DeckError) before it starts; 0 for deliberate one-step runs (a static stress).
+    ``threads``: OpenMP threads per MPI rank (mrlammps.engine.parallel.threads_that_pay picks
+    them for `mrlammps run`); the trajectory is that of one thread to round-off.
 
     Under ``mpirun -np K`` every rank runs this; one simulation is spread over the K ranks,
     only rank 0 writes files and shows progress, and every rank returns the same result."""
@@ -111,7 +114,7 @@ def run_scene(
         bar = RunProgress(deck, progress and rank == 0)
         started = start_time()
         try:
-            outcome = run_deck(deck, run_dir, on_sample=bar, stop=stop)
+            outcome = run_deck(deck, run_dir, on_sample=bar, stop=stop, threads=threads)
         finally:
             bar.close()
         frame = pd.DataFrame(outcome.rows)

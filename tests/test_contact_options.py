@@ -271,28 +271,37 @@ SMALL = ["system.n_particles=150", "run.time_s=0.001", "run.dump_frames=0"]
     [None, "friction.spring='per-step'", "kinetics.normal_force_cap=10"],
     ids=["default", "per-step", "cap"],
 )
-def test_the_deck_uses_granular_unless_an_option_asks_for_mr_contact(plugin_path, option):
+def test_the_plugin_deck_uses_mr_contact(plugin_path, option):
     scene = load_scene(None, SMALL + ([option] if option else []))
     deck = build_deck(scene, plugin_path)
     text = deck.text
-    if option is None:
-        # (compute mr/contacts, the contact diagnostics, is in every plugin deck)
-        assert "granular hertz" in text and "pair/hybrid granular" in text
-        assert "mr/contact" not in text.replace("mr/contacts", "")
-        return
     assert "granular" not in text
     assert "pair_coeff      * * mr/contact " in text and "pair/hybrid mr/contact" in text
     assert text.index("mr/contact") > text.index("mr/dipole")  # contact pair_coeff last
     coeff = next(line for line in text.splitlines() if line.startswith("pair_coeff      * * mr/contact"))
     kn, kt, mu, fcap, spring = coeff.split()[4:]
     assert float(kt) == pytest.approx(2 / 7 * float(kn), rel=1e-15) and float(mu) == scene.friction.mu
-    if "per-step" in option:
+    if option is None:  # granular's hertz + mindlin law, uncapped
+        assert spring == "accumulated" and float(fcap) == 0.0
+        plain = load_scene(None, SMALL + ["dipole.style='sf'", "field.multibody_correction=false",
+                                          "kinetics.rotation='none'"])
+        no_plugin = build_deck(plain, None).text  # the plain route: LAMMPS granular
+        assert "granular hertz" in no_plugin and "pair/hybrid granular" in no_plugin
+        assert "mr/contact" not in no_plugin
+    elif "per-step" in option:
         assert spring == "per-step" and float(fcap) == 0.0
     else:
         assert spring == "accumulated"
         assert float(fcap) == pytest.approx(10 * 2 * c_m_contact_head_to_tail(), rel=1e-12)
-    with pytest.raises(DeckError, match="plugin is not available"):
-        build_deck(scene, None)
+    if option is not None:
+        with pytest.raises(DeckError, match="plugin is not available"):
+            build_deck(scene, None)
+
+
+@pytest.mark.parametrize("option", ["friction.rolling_mu=0.1", "friction.twisting='marshall'"])
+def test_rolling_and_twisting_resistance_use_granular(plugin_path, option):
+    text = build_deck(load_scene(None, SMALL + [option]), plugin_path).text
+    assert "granular hertz" in text and "mr/contact" not in text.replace("mr/contacts", "")
 
 
 def test_cap_without_moments_is_refused():

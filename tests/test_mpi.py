@@ -93,10 +93,11 @@ def test_one_rank_route_refused_on_two(tmp_path):
 
 def test_contacts_compute_matches_pair_local(make_scene, live_deck):
     """compute mr/contacts (the deck's `contacts`) against compute pair/local on one rank:
-    same contacts, same tangential forces, and its global sums are those of its rows."""
+    same contacts, same tangential forces, and its global sums are those of its rows. (Rolling
+    resistance: the scene that still takes pair granular where the plugin is there.)"""
     scene = make_scene({
         "field": {"H_kA_per_m": 34.0},
-        "friction": {"mu": 0.5},
+        "friction": {"mu": 0.5, "rolling_mu": 0.05},
         "shear": {"rate_per_s": 100.0},
         "kinetics": {"rotation": "overdamped"},
         "system": {"n_particles": 120, "volume_fraction": 0.2},

@@ -16,11 +16,14 @@ from mrlammps.deck.cost import cost_line
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import ignore_further, stop_requests
 from mrlammps.engine.parallel import (
+    THREADS_BEFORE_RANKS,
     available_cores,
     check_parallel,
     rank_count_problem,
     ranks_that_pay,
     run_on_ranks,
+    threads_supported,
+    threads_that_pay,
     under_mpi_launcher,
 )
 from mrlammps.engine.plugin.build import rebuild_hint, resolve_plugin
@@ -60,38 +63,62 @@ def cmd_render(args) -> int:
     return 0
 
 
-def _ranks_for(args, scene) -> tuple[int, str]:
-    """The rank count of `run`: --ranks N, or with --ranks auto (default) what pays
-    (engine.parallel.ranks_that_pay); 1 when already started by an MPI launcher."""
+def _whole(value: str, flag: str, what: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise SceneError([f"{flag}: {value!r} is neither 'auto' nor a whole number of {what} >= 1"], flag) from None
+    if n < 1:
+        raise SceneError([f"{flag}: {n} is not a whole number of {what} >= 1"], flag)
+    return n
 
-    if under_mpi_launcher() or args.ranks == "1" or args.no_plugin:
-        return 1, "one rank"
+
+def _parallel_for(args, scene) -> tuple[int, int, str]:
+    """(MPI ranks, OpenMP threads per rank, why) of `run`. --ranks and --threads given: those.
+    --ranks auto (the default): the ranks that pay (engine.parallel.ranks_that_pay), or one
+    rank with OpenMP threads where engine.parallel.THREADS_BEFORE_RANKS says threads pay
+    more; --threads auto: OMP_NUM_THREADS when set, else the cores left to each rank where the
+    plugin and LAMMPS have OpenMP (engine.parallel.threads_that_pay). Under an MPI launcher
+    this process is one rank: only the threads are chosen, on its share of the cores."""
+    threads = None if args.threads == "auto" else _whole(args.threads, "--threads", "OpenMP threads")
+    if args.no_plugin:
+        return 1, threads or 1, "one rank (plain LAMMPS route)"
     plugin_path, _ = resolve_plugin()
     deck = build_deck(scene, plugin_path)
+    cores = available_cores()
+    if under_mpi_launcher() or args.ranks == "1":
+        if threads is not None:
+            return 1, threads, f"one rank, {threads} OpenMP thread{'s' * (threads > 1)} (--threads)"
+        # under a launcher the ranks share the cores (their count is not known here)
+        threads, why = threads_that_pay(deck, 1 if under_mpi_launcher() else cores)
+        return 1, threads, f"one rank, {why}"
     if args.ranks == "auto":
-        return ranks_that_pay(deck)
-    try:
-        ranks = int(args.ranks)
-    except ValueError:
-        raise SceneError([f"--ranks: {args.ranks!r} is neither 'auto' nor a whole number of MPI ranks >= 1"], "--ranks") from None
-    if ranks < 1:
-        raise SceneError([f"--ranks: {ranks} is not a whole number of MPI ranks >= 1"], "--ranks")
-    problem = None if args.force_ranks else rank_count_problem(scene, ranks, available_cores())
+        if threads is not None:
+            ranks, why = ranks_that_pay(deck, max(1, cores // threads))
+            return ranks, threads, f"{why}, {threads} OpenMP thread{'s' * (threads > 1)} each (--threads)"
+        if THREADS_BEFORE_RANKS and threads_supported(deck.plugin_path):
+            threads, why = threads_that_pay(deck, cores)
+            if threads > 1:
+                return 1, threads, f"one rank, {why}"
+        ranks, why = ranks_that_pay(deck, cores)
+        return ranks, 1, why
+    ranks = _whole(args.ranks, "--ranks", "MPI ranks")
+    threads = threads or threads_that_pay(deck, max(1, cores // ranks))[0]
+    problem = None if args.force_ranks else rank_count_problem(scene, ranks, cores // threads if threads > 1 else cores)
     if problem:
         raise UsageError(problem)
-
     check_parallel(deck, ranks)
-    return ranks, f"{ranks} MPI ranks (--ranks)"
+    return ranks, threads, f"{ranks} MPI ranks (--ranks), {threads} OpenMP thread{'s' * (threads > 1)} each"
 
 
-def _run_on_ranks(args, scene, out: Path, ranks: int, why: str) -> int:
+def _run_on_ranks(args, scene, out: Path, ranks: int, threads: int, why: str) -> int:
     """This `run` on ``ranks`` MPI ranks (engine.parallel.run_on_ranks, under this process's
     lock on the run directory); the ranks print the report. Exit code from the run's summary:
     0 completed, 1 failed or interrupted; 2 stays bad input (a rank refused the directory)."""
     if not args.quiet:
         print(f"running on {why}", file=sys.stderr)
     with run_dir_lock(out):
-        launched = run_on_ranks(scene, out, ranks, overwrite=args.overwrite, quiet=args.quiet)
+        launched = run_on_ranks(scene, out, ranks, overwrite=args.overwrite, quiet=args.quiet, threads=threads)
     ignore_further()
     if launched.status is not None and launched.returncode != 2:
         return 0 if launched.status == "completed" else 1
@@ -107,11 +134,11 @@ def cmd_run(args) -> int:
         out = Path(args.output) if args.output else Path("runs") / scene.name
         check_input_outside(args.scene, out)
         quotable_path(out, "the run directory")  # before anything is written (also on several ranks)
-        ranks, why = _ranks_for(args, scene)
+        ranks, threads, why = _parallel_for(args, scene)
         if ranks > 1:
-            return _run_on_ranks(args, scene, out, ranks, why)
+            return _run_on_ranks(args, scene, out, ranks, threads, why)
         result = run_scene(scene, out, progress=not args.quiet, plugin_path=False if args.no_plugin else True,
-                           overwrite=args.overwrite, stop=stop)
+                           overwrite=args.overwrite, stop=stop, threads=threads)
         if stop.requested:
             ignore_further()
         if result.rank == 0:  # under mpirun every rank returns the same result
@@ -136,6 +163,10 @@ def add_scene_commands(sub) -> None:
     p.add_argument("--force-ranks", action="store_true",
                    help="run on --ranks N even above the cores or with a rank's part of the box shorter than "
                         "the interaction range (for testing; slow)")
+    p.add_argument("--threads", default="auto", metavar="N|auto",
+                   help="OpenMP threads per MPI rank (the plugin's styles and LAMMPS's neighbour lists); auto "
+                        "(default): OMP_NUM_THREADS if set, else the cores left to each rank (at least 250 "
+                        "spheres per thread); results agree with one thread to round-off")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp",

@@ -31,7 +31,8 @@ from mrlammps.studies.table import collect
 
 
 def cmd_sweep(args) -> int:
-    table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, scheduler=args.scheduler,
+    table = run_sweep(args.matrix, args.output, jobs=args.jobs, ranks=args.ranks, threads=args.threads,
+                      scheduler=args.scheduler,
                       retry_failed=args.retry_failed, dry_run=args.dry_run, progress=not args.quiet,
                       merge=args.merge, force_ranks=args.force_ranks)
     if args.dry_run:
@@ -176,14 +177,18 @@ def add_sweep_commands(sub) -> None:
                        epilog="example:\n  mrlammps sweep examples/paper/quick_large_friction.toml -o sweeps/q -j 2   (--dry-run first)")
     p.add_argument("matrix", help="matrix TOML file")
     p.add_argument("-o", "--output", required=True, help="sweep directory")
-    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: cores / ranks)")
+    p.add_argument("-j", "--jobs", type=int, help="simulations at a time (default: cores / (ranks x threads))")
     p.add_argument("--ranks", type=int, default=None,
                    help="MPI ranks per simulation (mpirun); default: 1 while there are at least as many runs "
-                        "as cores, else the ranks that pay on each run's share of the cores; K is refused above "
-                        "the cores or where a rank's part of the box is shorter than the interaction range")
+                        "as cores, else the ranks (or threads) that pay on each run's share of the cores; K is "
+                        "refused above the cores or where a rank's part of the box is shorter than the "
+                        "interaction range")
     p.add_argument("--force-ranks", action="store_true",
                    help="run on --ranks K even above the cores or with a rank's part of the box shorter than the "
                         "interaction range (for testing; slow)")
+    p.add_argument("--threads", type=int, default=None,
+                   help="OpenMP threads per MPI rank; default: 1 while there are at least as many runs as "
+                        "cores, else as for `mrlammps run` on each run's share of the cores")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
     p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")

@@ -10,6 +10,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import importlib.metadata
+import os
 import sys
 from pathlib import Path
 from types import ModuleType
@@ -67,13 +68,39 @@ def lammps_include_dirs() -> list[Path]:
     return dirs
 
 
-def new_instance(*, log: str | Path | None = None, screen: bool = False):
-    """A fresh in-process LAMMPS instance (never finalize MPI: more may follow)."""
+def omp_num_threads_env() -> int:
+    """The thread count LAMMPS starts with: OMP_NUM_THREADS if it is a whole number >= 1,
+    else 1 (LAMMPS's own default when it is unset)."""
+    try:
+        n = int(os.environ.get("OMP_NUM_THREADS", "").split(",")[0])
+    except ValueError:
+        return 1
+    return max(n, 1)
+
+
+def lammps_openmp_runtime() -> Path | None:
+    """The OpenMP runtime the wheel's liblammps links (auditwheel's renamed libgomp in
+    ``lammps.libs/``), or None (another build: the compiler's own runtime is then used). A
+    plugin linked against this very file shares LAMMPS's thread pool instead of starting a
+    second OpenMP runtime in the process."""
+    base = Path(lammps_module().__file__).resolve().parent
+    found = sorted((base.parent / f"{base.name}.libs").glob("libgomp*.so*"))
+    return found[0] if found else None
+
+
+def new_instance(*, log: str | Path | None = None, screen: bool = False, threads: int = 1):
+    """A fresh in-process LAMMPS instance (never finalize MPI: more may follow). ``threads``:
+    OpenMP threads per MPI rank. LAMMPS takes OMP_NUM_THREADS at start (1 when unset); any
+    other count is set with ``-pk omp N`` (the OPENMP package's ``package omp N``: it sets
+    ``comm->nthreads``, which the package plugin's styles use, and threads LAMMPS's neighbour
+    list builds)."""
     mod = lammps_module()
     args = ["-nocite"]
     if not screen:
         args += ["-screen", "none"]
     args += ["-log", str(log) if log else "none"]
+    if int(threads) != omp_num_threads_env():
+        args += ["-pk", "omp", str(int(threads))]
     try:
         return mod.lammps(cmdargs=args)
     except OSError as exc:  # pragma: no cover

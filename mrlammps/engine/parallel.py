@@ -15,7 +15,8 @@ from pathlib import Path
 from mrlammps.deck.build import Deck
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import StopRequest, forwarding_to, interrupt_processes
-from mrlammps.engine.lammps_loader import new_instance
+from mrlammps.engine.lammps_loader import new_instance, omp_num_threads_env
+from mrlammps.engine.plugin.build import plugin_has_openmp
 from mrlammps.model.derived import derive
 from mrlammps.record.files import atomic_write_text
 from mrlammps.record.run_record import RunRecord, RunRecordError
@@ -62,6 +63,53 @@ _LAUNCHER_VARIABLES = ("PMI_RANK", "PMI_SIZE", "OMPI_COMM_WORLD_SIZE", "PMIX_RAN
 def under_mpi_launcher() -> bool:
     """True when this process was started by an MPI launcher (then it never relaunches)."""
     return any(v in os.environ for v in _LAUNCHER_VARIABLES)
+
+
+# Spheres per OpenMP thread below which another thread does not pay (bench/README.md, "Threads").
+MIN_PARTICLES_PER_THREAD = 250
+# --ranks auto: one rank with OpenMP threads instead of several MPI ranks (bench/README.md,
+# "Threads": measured with bench/bench_threads.py)
+THREADS_BEFORE_RANKS = False
+
+
+def threads_supported(plugin_path: str | None) -> bool:
+    """Whether OpenMP threads can speed up a run: LAMMPS has its OPENMP package (``package
+    omp``) and the package plugin was built with OpenMP (its styles carry the threads)."""
+    return plugin_path is not None and plugin_has_openmp(plugin_path) and lammps_has_openmp()
+
+
+def lammps_has_openmp() -> bool:
+    """LAMMPS's OPENMP package is installed (from a throwaway instance; cached per process)."""
+    global _OPENMP
+    if _OPENMP is None:
+        lmp = new_instance()
+        try:
+            _OPENMP = bool(lmp.has_package("OPENMP"))
+        finally:
+            lmp.close()
+    return _OPENMP
+
+
+_OPENMP: bool | None = None
+
+
+def threads_that_pay(deck: Deck, cores: int) -> tuple[int, str]:
+    """OpenMP threads for one MPI rank of a simulation of ``deck`` with ``cores`` cores to
+    itself, and why: OMP_NUM_THREADS when set; else as many as the cores, at least
+    MIN_PARTICLES_PER_THREAD spheres each; 1 without the plugin's OpenMP build."""
+    env = os.environ.get("OMP_NUM_THREADS")
+    if env is not None:
+        n = omp_num_threads_env()
+        return n, f"{n} OpenMP thread{'s' * (n > 1)} (OMP_NUM_THREADS)"
+    if cores <= 1:
+        return 1, "one thread: one core"
+    if not threads_supported(deck.plugin_path):
+        return 1, "one thread: the plugin or LAMMPS has no OpenMP"
+    n = deck.scene.system.n_particles
+    threads = max(1, min(cores, n // MIN_PARTICLES_PER_THREAD))
+    if threads == 1:
+        return 1, f"one thread: N = {n} is below {2 * MIN_PARTICLES_PER_THREAD} spheres, where a second thread pays"
+    return threads, f"{threads} OpenMP threads ({cores} cores, N = {n})"
 
 
 def available_cores() -> int:
@@ -161,10 +209,11 @@ class Launched:
 
 
 def run_on_ranks(scene: Scene, run_dir: str | Path, ranks: int, *, overwrite: bool = False, quiet: bool = True,
-                 capture_output: bool = False, stop: StopRequest | None = None) -> Launched:
+                 capture_output: bool = False, stop: StopRequest | None = None, threads: int = 1) -> Launched:
     """The one launcher of a simulation on ``ranks`` MPI ranks: ``mpirun -np ranks python -m
-    mrlammps.cli run SCENE -o RUN_DIR --ranks 1`` (every rank runs the same command line; they
-    spread one simulation, rank 0 writes), for `mrlammps run --ranks N` and a sweep's runs.
+    mrlammps.cli run SCENE -o RUN_DIR --ranks 1 --threads T`` (every rank runs the same command
+    line; they spread one simulation, rank 0 writes; ``threads`` OpenMP threads per rank), for
+    `mrlammps run --ranks N` and a sweep's runs.
     The scene is written resolved beside the run directory (never into it: a run does not
     write over its input) and removed afterwards. The caller holds the run directory's lock
     (record.rundir.run_dir_lock); the ranks write into it under that lock. mpirun gets a
@@ -175,7 +224,8 @@ def run_on_ranks(scene: Scene, run_dir: str | Path, ranks: int, *, overwrite: bo
     scene_file = run_dir.parent / f".{run_dir.name}.input.toml"
     atomic_write_text(scene_file, dumps_toml(scene.resolved(), header="input of a run on several MPI ranks"))
     cmd = [str(mpirun_path()), "-np", str(ranks), sys.executable, "-m", "mrlammps.cli", "run", str(scene_file),
-           "-o", str(run_dir), "--ranks", "1"] + ["--quiet"] * quiet + ["--overwrite"] * overwrite
+           "-o", str(run_dir), "--ranks", "1", "--threads", str(int(threads))] + ["--quiet"] * quiet \
+        + ["--overwrite"] * overwrite
     env = dict(os.environ, **{LOCK_HELD_BY_PARENT: str(run_dir.resolve())})
     try:
         proc = subprocess.Popen(cmd, start_new_session=True, preexec_fn=die_with_parent, env=env,

@@ -42,6 +42,7 @@ class RunOutcome:
     lammps_build: dict[str, Any] | None = None  # the LAMMPS that ran (mrlammps.engine.environment.describe_lammps)
     timestep: dict[str, Any] | None = None  # the schedule that ran (mrlammps.engine.stepping.TimeStepper.describe)
     precision: dict[str, Any] | None = None  # run.target_sem_percent: what the extension reached
+    threads: int = 1  # OpenMP threads per MPI rank the run used (LAMMPS's comm->nthreads)
 
 
 def _start_induction(deck: Deck, lmp):
@@ -68,6 +69,7 @@ def run_deck(
     on_sample: Callable[[dict[str, float], int], None] | None = None,
     screen: bool = False,
     stop: StopRequest | None = None,
+    threads: int = 1,
 ) -> RunOutcome:
     """Run ``deck`` (already written into ``run_dir``) in chunks of ``deck.sample_every``
     steps. Each sample is appended to timeseries.csv at once. Ctrl-C or SIGTERM stops the run
@@ -77,16 +79,20 @@ def run_deck(
     Under ``mpirun -np K`` every rank calls this with the same deck and runs the same
     commands; the samples are global (reduced over the ranks), so every rank gets the same
     rows, and only rank 0 writes timeseries.csv (LAMMPS writes its log and dumps from rank 0).
-    A scene that cannot run on K ranks raises ParallelUnsupported before any command runs."""
+    A scene that cannot run on K ranks raises ParallelUnsupported before any command runs.
+    ``threads``: OpenMP threads per rank (engine.lammps_loader.new_instance; the plugin's
+    styles and LAMMPS's neighbour builds use them; the trajectory is that of one thread to
+    round-off)."""
     run_dir = Path(run_dir)
     body = deck.body_in(run_dir)  # file names absolute: the working directory is never changed
     start = time.perf_counter()
     if mpi_world()[0] == 0:  # what LAMMPS and the time series will write, in the directory's file list
         claim_files(run_dir, [LOG_FILE, TIMESERIES_CSV] + [DUMP_FILE] * bool(deck.dump_every))
-    lmp = new_instance(log=run_dir / LOG_FILE, screen=screen)
+    lmp = new_instance(log=run_dir / LOG_FILE, screen=screen, threads=threads)
     version = lmp.version()
     build = describe_lammps(lmp)
     rank, nranks = int(lmp.extract_setting("world_rank")), int(lmp.extract_setting("world_size"))
+    used_threads = int(lmp.extract_setting("nthreads"))
     try:
         check_parallel(deck, nranks)
     except ParallelUnsupported:
@@ -100,7 +106,7 @@ def run_deck(
     return RunOutcome(status=state.status, steps_done=state.steps_done, wall_s=time.perf_counter() - start,
                       error=state.error, rows=state.rows, lammps_version=version, lammps_build=build,
                       timestep=state.stepper.describe() if state.stepper is not None else None,
-                      precision=state.precision or None)
+                      precision=state.precision or None, threads=used_threads)
 
 
 def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: int, state: "_RunState",

@@ -108,6 +108,7 @@ def _provenance(deck: Deck, outcome, started: str, nranks: int) -> dict[str, Any
         "steps": outcome.steps_done,
         "steps_per_s": outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan"),
         "mpi_ranks": nranks,
+        "omp_threads": getattr(outcome, "threads", 1),
         "environment": describe_environment(),
     }
 

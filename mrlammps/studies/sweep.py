@@ -51,11 +51,14 @@ from mrlammps.engine.interrupts import (
     worker_interrupted,
 )
 from mrlammps.engine.parallel import (
+    THREADS_BEFORE_RANKS,
     available_cores,
     die_with_parent,
     rank_count_problem,
     ranks_that_pay,
     run_on_ranks,
+    threads_supported,
+    threads_that_pay,
 )
 from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.record.run_record import RunRecord
@@ -79,17 +82,18 @@ class SweepInterrupted(RuntimeError):
     """Ctrl-C: the runs in flight were stopped and marked "interrupted", the table written."""
 
 def execute_run(scene_data: dict[str, Any], run_dir: str, retry_failed: bool = False, ranks: int = 1,
-                stop_event: str | None = None) -> dict[str, Any]:
+                threads: int = 1, stop_event: str | None = None) -> dict[str, Any]:
     """Run one scene into run_dir (worker side; picklable). Holds an exclusive lock on the
     directory while running, so a resumed sweep never runs the same key twice at once.
-    ``ranks`` > 1: the simulation runs under mpirun in a child process (killed with us).
+    ``ranks`` > 1: the simulation runs under mpirun in a child process (killed with us);
+    ``threads``: OpenMP threads per rank.
     ``stop_event``: the name of a Dask Event (a sweep on a cluster, where no signal reaches
     the workers): once it is set the run stops at its next sample, like Ctrl-C, and a run
     not started yet does not start."""
 
     die_with_parent()
     with _stop_on_event(stop_event) as stop:
-        return _execute(scene_data, Path(run_dir), retry_failed, ranks, stop)
+        return _execute(scene_data, Path(run_dir), retry_failed, ranks, stop, threads)
 
 
 @contextlib.contextmanager
@@ -126,7 +130,7 @@ STOP_POLL_S = 0.5
 
 
 def _execute(scene_data: dict[str, Any], run_dir_p: Path, retry_failed: bool, ranks: int,
-             stop: StopRequest | None) -> dict[str, Any]:
+             stop: StopRequest | None, threads: int = 1) -> dict[str, Any]:
     if worker_interrupted() or (stop is not None and stop.requested):  # Ctrl-C: start nothing new
         return {"status": "interrupted", "reused": False, "started": False}
     run_dir_p.mkdir(parents=True, exist_ok=True)
@@ -141,10 +145,10 @@ def _execute(scene_data: dict[str, Any], run_dir_p: Path, retry_failed: bool, ra
         try:
             scene = scene_from_dict(scene_data)
             if ranks > 1:
-                return _run_under_mpirun(scene, run_dir_p, ranks, stop)
+                return _run_under_mpirun(scene, run_dir_p, ranks, stop, threads)
             if worker_interrupted():
                 return {"status": "interrupted", "reused": False, "started": False}
-            result = run_scene(scene, run_dir_p, progress=False, stop=stop)
+            result = run_scene(scene, run_dir_p, progress=False, stop=stop, threads=threads)
             if result.status == "interrupted" and stop is None:  # a local worker: start nothing more
                 mark_worker_interrupted()
             return {"status": result.status, "reused": False, "error": result.summary.get("error")}
@@ -156,10 +160,13 @@ def _execute(scene_data: dict[str, Any], run_dir_p: Path, retry_failed: bool, ra
             return {"status": "failed", "reused": False, "error": summary["error"]}
 
 
-def _run_under_mpirun(scene, run_dir: Path, ranks: int, stop: StopRequest | None = None) -> dict[str, Any]:
-    """One run of the sweep on ``ranks`` MPI ranks (engine.parallel.run_on_ranks), under the
-    worker's lock on its directory (``stop``: passed on to the ranks once asked)."""
-    launched = run_on_ranks(scene, run_dir, ranks, overwrite=True, quiet=True, capture_output=True, stop=stop)
+def _run_under_mpirun(scene, run_dir: Path, ranks: int, stop: StopRequest | None = None,
+                      threads: int = 1) -> dict[str, Any]:
+    """One run of the sweep on ``ranks`` MPI ranks of ``threads`` OpenMP threads
+    (engine.parallel.run_on_ranks), under the worker's lock on its directory (``stop``:
+    passed on to the ranks once asked)."""
+    launched = run_on_ranks(scene, run_dir, ranks, overwrite=True, quiet=True, capture_output=True, stop=stop,
+                            threads=threads)
     if launched.status not in ("completed", "failed", "interrupted"):  # died before writing its summary
         error = f"mpirun exited {launched.returncode}: {launched.stderr}"
         RunRecord.write_status(run_dir, "failed", error)
@@ -241,28 +248,35 @@ class _DaskExecutor:
         self.still_running = [f for f in futures if not f.done()]
 
 
-def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None,
-                    scheduler: str | None) -> tuple[int, dict[str, int]]:
-    """Simulations at a time and MPI ranks per simulation. Given ranks: every run on that many,
-    jobs = cores / ranks. Otherwise (auto): one rank each while there are at least as many
-    runs as cores (side by side is the better use, bench/README.md); with fewer runs than
-    cores, each run gets the ranks that pay on its share of the cores (engine.parallel.ranks_that_pay)."""
+def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None, scheduler: str | None,
+                    threads: int | None = None) -> tuple[int, dict[str, tuple[int, int]]]:
+    """Simulations at a time, and (MPI ranks, OpenMP threads per rank) of each simulation, so
+    that jobs x ranks x threads stays within the cores. Given ranks and/or threads: every run on
+    that many (1 for the one not given), jobs = cores / (ranks x threads). Otherwise (auto): one
+    rank and one thread each while there are at least as many runs as cores (side by side is
+    the better use of the cores, bench/README.md); with fewer runs than cores each run gets its
+    share of the cores as the ranks that pay (engine.parallel.ranks_that_pay), or as OpenMP
+    threads where the plugin has them and engine.parallel.THREADS_BEFORE_RANKS says so."""
 
     cores = available_cores()
-    if ranks is not None or scheduler:
-        r = ranks or 1
-        return jobs or max(1, cores // r), {s.key: r for s in todo}
+    if ranks is not None or threads is not None or scheduler:
+        r, th = ranks or 1, threads or 1
+        return jobs or max(1, cores // (r * th)), {s.key: (r, th) for s in todo}
     share = max(1, cores // max(1, len(todo)))
-    rank_of = {s.key: 1 for s in todo}
+    layout = {s.key: (1, 1) for s in todo}
     if share > 1:
 
         plugin_path, _ = resolve_plugin()
         for s in todo:
             try:
-                rank_of[s.key] = ranks_that_pay(build_deck(scene_from_dict(s.scene_data), plugin_path), share)[0]
+                deck = build_deck(scene_from_dict(s.scene_data), plugin_path)
+                if THREADS_BEFORE_RANKS and threads_supported(plugin_path):
+                    layout[s.key] = (1, min(share, threads_that_pay(deck, share)[0]))
+                else:
+                    layout[s.key] = (ranks_that_pay(deck, share)[0], 1)
             except Exception:  # noqa: BLE001  - a run that cannot build its deck fails in its worker
-                rank_of[s.key] = 1
-    return jobs or max(1, min(len(todo) or 1, cores)), rank_of
+                layout[s.key] = (1, 1)
+    return jobs or max(1, min(len(todo) or 1, cores)), layout
 
 
 def run_sweep(
@@ -271,6 +285,7 @@ def run_sweep(
     *,
     jobs: int | None = None,
     ranks: int | None = None,
+    threads: int | None = None,
     scheduler: str | None = None,
     retry_failed: bool = False,
     dry_run: bool = False,
@@ -289,6 +304,8 @@ def run_sweep(
     specs = expand(matrix)
     if ranks is not None and ranks < 1:
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
+    if threads is not None and threads < 1:
+        raise MatrixError(f"--threads {threads}: must be at least 1")
     if ranks is not None and not force_ranks:  # before anything is written
         cores = None if scheduler else available_cores()
         for spec in specs:
@@ -316,7 +333,7 @@ def run_sweep(
             # Build the plugin once here, not in every worker at the same time.
 
             resolve_plugin()
-        jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler)
+        jobs, rank_of = _jobs_and_ranks(todo, jobs, ranks, scheduler, threads)
     except BaseException:
         if cluster is not None:
             cluster.close()
@@ -369,15 +386,16 @@ def pending_runs(sweep_dir: Path, specs: list[RunSpec], retry_failed: bool) -> l
     return todo
 
 
-def _run_all(executor, bar: "SweepProgress", todo: list[RunSpec], rank_of: dict[str, int], sweep_dir: Path,
-             matrix: Matrix, retry_failed: bool, on_event) -> tuple[list[RunSpec], list[RunSpec]] | None:
+def _run_all(executor, bar: "SweepProgress", todo: list[RunSpec], rank_of: dict[str, tuple[int, int]],
+             sweep_dir: Path, matrix: Matrix, retry_failed: bool,
+             on_event) -> tuple[list[RunSpec], list[RunSpec]] | None:
     """Submit ``todo`` to ``executor`` and record each run as it finishes (table, optima,
     ``on_event``). None when all finished; on Ctrl-C, after asking the executor to stop those
     in flight, the submitted runs and those that did not stop (still going on a cluster)."""
     futures: dict = {}
     try:
         futures = {executor.submit(execute_run, s.scene_data, str(sweep_dir / RUNS / s.key), retry_failed,
-                                   rank_of[s.key]): s
+                                   *rank_of[s.key]): s
                    for s in todo}
         running = {s.key: s for s in todo}  # submitted, not finished (queued or running)
         bar.update(running)

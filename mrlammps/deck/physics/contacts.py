@@ -61,8 +61,9 @@ def resistance_models(scene: Scene, kt: float) -> tuple[dict | None, dict | str 
 
 
 class Contacts(Contribution):
-    """LAMMPS pair granular (hertz, mindlin, optional rolling / twisting) or, for the cap and
-    the per-step spring, the package's pair mr/contact (the same law, tested step for step)."""
+    """The package's pair mr/contact (hertz, mindlin, the cap, the per-step spring; the law of
+    LAMMPS granular step for step) where the plugin is there, else LAMMPS pair granular (hertz,
+    mindlin), which is also the route of rolling / twisting resistance."""
 
     read_first = True
 
@@ -71,7 +72,12 @@ class Contacts(Contribution):
         self.cap = scene.kinetics.normal_force_cap
         self.capped_mindlin = scene.kinetics.mindlin_stiffness == "capped"
         self.per_step = scene.friction.spring == "per-step"
-        self.plugin_pair = self.cap is not None or self.per_step
+        # pair mr/contact is LAMMPS granular's hertz + mindlin law step for step
+        # (tests/test_contact_options.py), at a fraction of its cost per contact, on a short
+        # neighbour list and on OpenMP threads: the route wherever the plugin is there, except
+        # for rolling / twisting resistance, which only granular has
+        self.resistance = scene.friction.rolling_mu > 0 or scene.friction.twisting != "none"
+        self.plugin_pair = self.cap is not None or self.per_step or (use_plugin and not self.resistance)
         self.style = CONTACT_STYLE_PLUGIN if self.plugin_pair else CONTACT_STYLE
         self.labels = ("normal", "tangential") if scene.friction.mu > 0 else ("normal",)
         # Hertz through asperities in LAMMPS's hertz form (model.hertz_kn_Pa), Mindlin k_t = 2/7 k_n.
@@ -117,7 +123,7 @@ class Contacts(Contribution):
         return PairTerm(
             name=self.style, style_args=self.style,
             coeff_args=coeff,
-            comment=self._hertz_comment() + " (package mr/contact: KN KT MU FCAP SPRING); " + "; ".join(notes),
+            comment=self._hertz_comment() + " (package mr/contact: KN KT MU FCAP SPRING)" + "".join(f"; {note}" for note in notes),
         )
 
     def _granular_term(self) -> PairTerm:

@@ -20,11 +20,18 @@ import subprocess
 import tempfile
 from pathlib import Path
 
-from mrlammps.engine.lammps_loader import lammps_include_dirs, lammps_module
+from mrlammps.engine.lammps_loader import (
+    lammps_include_dirs,
+    lammps_module,
+    lammps_openmp_runtime,
+)
 
 SOURCES_DIR = Path(__file__).resolve().parent  # the C++ sources beside this file
 PLUGIN_NAME = "mrlammps_plugin.so"
 BASE_FLAGS = ("-O2", "-fPIC", "-shared", "-std=c++17", "-DLAMMPS_SMALLBIG")
+# OpenMP threads inside the plugin's styles (mr_threads.h); a build without it runs them on
+# one thread (tried when the compiler refuses -fopenmp)
+OPENMP_FLAGS = ("-fopenmp",)
 
 
 class PluginUnavailable(RuntimeError):
@@ -58,9 +65,25 @@ def _cache_root() -> Path:
     return Path(env).expanduser() if env else Path.home() / ".cache" / "mrlammps"
 
 
-def _command(compiler: str, output: Path) -> list[str]:
+def _openmp_link(scratch: Path) -> list[str]:
+    """Linker arguments that make -fopenmp's ``-lgomp`` resolve to the OpenMP runtime the
+    LAMMPS wheel links (one runtime, one thread pool in the process): a ``libgomp.so`` link to
+    it in ``scratch`` first on the search path, and its folder as the run path. Empty when
+    LAMMPS brings none of its own (the compiler's runtime is used)."""
+    runtime = lammps_openmp_runtime()
+    if runtime is None:
+        return []
+    link = scratch / "libgomp.so"
+    link.symlink_to(runtime)
+    return [f"-L{scratch}", f"-Wl,-rpath,{runtime.parent}"]
+
+
+def _command(compiler: str, output: Path, scratch: Path | None = None) -> list[str]:
+    """The compiler's command line; with ``scratch`` (a folder removed after the build) with
+    OpenMP, else without."""
     includes = [f"-I{d}" for d in lammps_include_dirs()]
-    return [*compiler.split(), *BASE_FLAGS, *includes, *map(str, _sources()), "-o", str(output)]
+    omp = [*OPENMP_FLAGS, *_openmp_link(scratch)] if scratch is not None else []
+    return [*compiler.split(), *BASE_FLAGS, *omp, *includes, *map(str, _sources()), "-o", str(output)]
 
 
 def sources_sha256() -> str:
@@ -85,7 +108,7 @@ def _key(compiler: str) -> str:
     digest = hashlib.sha256()
     for src in _sources():
         digest.update(src.name.encode() + b"\0" + src.read_bytes() + b"\0")
-    digest.update(" ".join([compiler, *BASE_FLAGS]).encode())
+    digest.update(" ".join([compiler, *BASE_FLAGS, *OPENMP_FLAGS]).encode())
     return digest.hexdigest()[:12]
 
 
@@ -115,9 +138,13 @@ def ensure_plugin() -> Path:
         os.close(fd)
         tmp = Path(tmp_name)
         try:
-            cmd = _command(compiler, tmp)
             try:
-                proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+                with tempfile.TemporaryDirectory(prefix=".omp-", dir=folder) as scratch:
+                    proc = subprocess.run(_command(compiler, tmp, Path(scratch)), capture_output=True, text=True,
+                                          check=False)
+                if proc.returncode != 0:  # no OpenMP in this compiler: the styles run on one thread
+                    retry = subprocess.run(_command(compiler, tmp), capture_output=True, text=True, check=False)
+                    proc = retry if retry.returncode == 0 else proc
             except OSError as exc:
                 raise PluginUnavailable(f"cannot run C++ compiler {compiler!r}: {exc}") from exc
             if proc.returncode != 0:
@@ -134,13 +161,22 @@ def ensure_plugin() -> Path:
     return target
 
 
+def plugin_has_openmp(path: str | Path) -> bool:
+    """Whether the plugin library at ``path`` was built with OpenMP (it calls libgomp's
+    GOMP_parallel): its styles then run on LAMMPS's comm->nthreads threads."""
+    try:
+        return b"GOMP_parallel" in Path(path).read_bytes()
+    except OSError:
+        return False
+
+
 def rebuild_hint() -> str:
     """How to build the plugin for another LAMMPS than this wheel's (a copy travels with a
     rendered deck, and loads only into the LAMMPS it was compiled against)."""
     sources = " ".join(p.name for p in _sources() if p.suffix == ".cpp")
     return (f"it is built for LAMMPS {_lammps_version()} (this environment's wheel); another LAMMPS needs its own "
             f"build: install mrlammps there (the plugin builds on first use), or in {SOURCES_DIR} run "
-            f"g++ {' '.join(BASE_FLAGS)} -I<LAMMPS headers> -I<MPI headers> {sources} -o {PLUGIN_NAME}")
+            f"g++ {' '.join(BASE_FLAGS + OPENMP_FLAGS)} -I<LAMMPS headers> -I<MPI headers> {sources} -o {PLUGIN_NAME}")
 
 
 def checksum_path(library: Path) -> Path:

@@ -21,7 +21,7 @@
    onto their owners by reverse communication: over the atoms it adds up to [0..8].
 
    With pair mr/contact the contacts are those of its last force evaluation, read from
-   the pair (extract "mr/contact:records"): the pairs and tangential forces the ranks that
+   the pair (extract "mr/contact:source", mrlammps::ContactSource): the pairs and tangential forces the ranks that
    computed them applied, so nothing depends on which rank holds a contact's history.
    With pair granular pairs are visited as compute pair/local visits them
    (src/compute_pair_local.cpp): an occasional half neighbour list built on demand with
@@ -107,11 +107,10 @@ class ComputeMrContacts : public Compute {
       error->all(FLERR, "Compute mr/contacts: pair style {} has no single() with the tangential "
                         "force in svector[0..2]", pstyle);
     int dim = 0;
-    records = (const std::vector<mrlammps::ContactRecord> *) pair->extract("mr/contact:records", dim);
-    records_step = (const bigint *) pair->extract("mr/contact:records_step", dim);
+    source = (mrlammps::ContactSource *) pair->extract("mr/contact:source", dim);
     // the pair's size flag, so that the list can be a copy of the pair's list (as compute
     // pair/local does for granular styles: their single() looks j up in that list)
-    if (!records) neighbor->add_request(this, NeighConst::REQ_SIZE | NeighConst::REQ_OCCASIONAL);
+    if (!source) neighbor->add_request(this, NeighConst::REQ_SIZE | NeighConst::REQ_OCCASIONAL);
   }
 
   void init_list(int, NeighList *ptr) override { list = ptr; }
@@ -195,8 +194,8 @@ class ComputeMrContacts : public Compute {
   double *overlaps = nullptr;
   int *pairi = nullptr, *pairj = nullptr;    // the two atoms (local or ghost) of each row
   int *capflags = nullptr;                   // 1: the row's normal force is at the cap
-  const std::vector<mrlammps::ContactRecord> *records = nullptr;    // pair mr/contact's
-  const bigint *records_step = nullptr;
+  mrlammps::ContactSource *source = nullptr;    // pair mr/contact
+  const std::vector<mrlammps::ContactRecord> *records = nullptr;    // its contacts, this read
 
   /* The q-quantile (nearest rank) of the overlaps of all contacts on all ranks: every rank
      gathers every overlap (a few per sphere), so the value is the rank-count independent
@@ -226,10 +225,12 @@ class ComputeMrContacts : public Compute {
   // the contacts at the current positions (recomputed at every read)
   void ensure_pairs()
   {
-    if (records) {
-      if (*records_step != update->ntimestep)
+    if (source) {
+      bigint step = -1;
+      records = &source->contact_records(step);
+      if (step != update->ntimestep)
         error->all(FLERR, "Compute mr/contacts: pair mr/contact last evaluated forces at step {}, "
-                          "not at the current step {} (use 'run 0' first)", *records_step,
+                          "not at the current step {} (use 'run 0' first)", step,
                    update->ntimestep);
     } else {
       if (!list)
@@ -269,7 +270,7 @@ class ComputeMrContacts : public Compute {
 
   int pairs(int fill)
   {
-    if (records) return record_pairs(fill);
+    if (source) return record_pairs(fill);
     double **x = atom->x;
     const double *radius = atom->radius;
     const tagint *tag = atom->tag;

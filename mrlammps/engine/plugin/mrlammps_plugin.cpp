@@ -36,9 +36,11 @@
 #include <cmath>
 #include <cstring>
 #include <string>
+#include <vector>
 #include <mpi.h>
 
 #include "mrlammps_plugin.h"
+#include "mr_threads.h"
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
@@ -139,18 +141,7 @@ class FixMrOverdamped : public Fix {
   void initial_integrate(int) override
   {
     set_tilt_rate();
-    set_velocities();
-    const double dt = update->dt;
-    double **x = atom->x;
-    double **v = atom->v;
-    const int *mask = atom->mask;
-    const int nlocal = atom->nlocal;
-    for (int i = 0; i < nlocal; i++) {
-      if (!(mask[i] & groupbit)) continue;
-      x[i][0] += v[i][0] * dt;
-      x[i][1] += v[i][1] * dt;
-      x[i][2] += v[i][2] * dt;
-    }
+    set_velocities(1);
     // orientations (atom->mu) are deliberately never touched: moments stay on the field
   }
 
@@ -169,58 +160,77 @@ class FixMrOverdamped : public Fix {
     modify->addstep_compute(update->ntimestep + 1);
   }
 
-  void set_velocities()
+  // per-atom loops on comm->nthreads OpenMP threads (each atom on its own: the same result
+  // on any number of threads); a few hundred atoms per thread at least
+  int threads(int n) const
+  {
+    int nt = comm->nthreads < 1 ? 1 : comm->nthreads;
+    while (nt > 1 && n / nt < 256) nt--;
+    return nt;
+  }
+
+  /* v = u(x) + f / xi and omega = omega_flow + torque / xi_r (or 0 without rotation) for
+     every atom of the group; move: then x += v dt (explicit Euler), in the same loop. */
+  void set_velocities(int move = 0)
   {
     double **x = atom->x;
     double **v = atom->v;
     double **f = atom->f;
+    double **omega = atom->omega;
+    double **torque = atom->torque;
     const int *mask = atom->mask;
+    const double *radius = atom->radius;
     const int nlocal = atom->nlocal;
     const double *h_rate = domain->h_rate;
     const double *h_ratelo = domain->h_ratelo;
+    const double *h_inv = domain->h_inv;
+    const double *boxlo = domain->boxlo;
     const double inv_xi = 1.0 / xi;
-    double lamda[3];
+    const double inv_xir = 1.0 / xir;
+    const int scale = scale_diameter;
+    const double dt = update->dt;
+    // omega_flow = half the vorticity of u
+    const double wx = -0.5 * h_rate[3] / domain->zprd;
+    const double wy = 0.5 * h_rate[4] / domain->zprd;
+    const double wz = -0.5 * h_rate[5] / domain->yprd;
+    const int spin = omega != nullptr ? (rotate ? 1 : -1) : 0;    // 1: overdamped, -1: zero
 
-    // streaming velocity u = h_rate . lamda + h_ratelo, as fix nvt/sllod builds vstream:
-    // it matches the velocity shift fix deform 'remap v' applies across periodic images
+#if defined(_OPENMP)
+#pragma omp parallel for num_threads(threads(nlocal)) schedule(static)
+#endif
     for (int i = 0; i < nlocal; i++) {
       if (!(mask[i] & groupbit)) continue;
-      domain->x2lamda(x[i], lamda);
-      const double ux = h_rate[0] * lamda[0] + h_rate[5] * lamda[1] + h_rate[4] * lamda[2] +
-          h_ratelo[0];
-      const double uy = h_rate[1] * lamda[1] + h_rate[3] * lamda[2] + h_ratelo[1];
-      const double uz = h_rate[2] * lamda[2] + h_ratelo[2];
+      // streaming velocity u = h_rate . lamda + h_ratelo, as fix nvt/sllod builds vstream:
+      // it matches the velocity shift fix deform 'remap v' applies across periodic images;
+      // lamda = h_inv (x - boxlo) as Domain::x2lamda computes it, operation for operation
+      const double d0 = x[i][0] - boxlo[0], d1 = x[i][1] - boxlo[1], d2 = x[i][2] - boxlo[2];
+      const double l0 = h_inv[0] * d0 + h_inv[5] * d1 + h_inv[4] * d2;
+      const double l1 = h_inv[1] * d1 + h_inv[3] * d2;
+      const double l2 = h_inv[2] * d2;
+      const double ux = h_rate[0] * l0 + h_rate[5] * l1 + h_rate[4] * l2 + h_ratelo[0];
+      const double uy = h_rate[1] * l1 + h_rate[3] * l2 + h_ratelo[1];
+      const double uz = h_rate[2] * l2 + h_ratelo[2];
       // per-sphere Stokes drag xi d_i (scale diameter), else the common xi
-      const double inv = scale_diameter ? inv_xi / (2.0 * atom->radius[i]) : inv_xi;
+      const double inv = scale ? inv_xi / (2.0 * radius[i]) : inv_xi;
       v[i][0] = ux + f[i][0] * inv;
       v[i][1] = uy + f[i][1] * inv;
       v[i][2] = uz + f[i][2] * inv;
-    }
-
-    double **omega = atom->omega;
-    if (!omega) return;
-    if (rotate) {
-      // omega_flow = half the vorticity of u
-      const double wx = -0.5 * h_rate[3] / domain->zprd;
-      const double wy = 0.5 * h_rate[4] / domain->zprd;
-      const double wz = -0.5 * h_rate[5] / domain->yprd;
-      double **torque = atom->torque;
-      const double inv_xir = 1.0 / xir;
-      for (int i = 0; i < nlocal; i++) {
-        if (!(mask[i] & groupbit)) continue;
-        double inv = inv_xir;
-        if (scale_diameter) {    // xi_r d_i^3
-          const double di = 2.0 * atom->radius[i];
-          inv = inv_xir / (di * di * di);
+      if (spin > 0) {
+        double invr = inv_xir;
+        if (scale) {    // xi_r d_i^3
+          const double di = 2.0 * radius[i];
+          invr = inv_xir / (di * di * di);
         }
-        omega[i][0] = wx + torque[i][0] * inv;
-        omega[i][1] = wy + torque[i][1] * inv;
-        omega[i][2] = wz + torque[i][2] * inv;
-      }
-    } else {
-      for (int i = 0; i < nlocal; i++) {
-        if (!(mask[i] & groupbit)) continue;
+        omega[i][0] = wx + torque[i][0] * invr;
+        omega[i][1] = wy + torque[i][1] * invr;
+        omega[i][2] = wz + torque[i][2] * invr;
+      } else if (spin < 0) {
         omega[i][0] = omega[i][1] = omega[i][2] = 0.0;
+      }
+      if (move) {
+        x[i][0] += v[i][0] * dt;
+        x[i][1] += v[i][1] * dt;
+        x[i][2] += v[i][2] * dt;
       }
     }
   }
@@ -550,9 +560,84 @@ class PairMrDipole : public Pair {
   }
   double eng_store = 0.0, virial_store[6] = {0, 0, 0, 0, 0, 0}, virial9_store[9] = {0};
 
-  /* The pair loop: forces into f (atom->f, or the private buffer), energy and
-     virial through ev_tally_xyz, virial9. */
+  /* The pair loop: forces into f (atom->f, or the private buffer), the global energy and
+     virial (inline, or through ev_tally_xyz when per-atom values are asked for), virial9.
+     On comm->nthreads OpenMP threads (mr_threads.h) unless per-atom values are asked for. */
   void pair_forces(double **f)
+  {
+    const int nlocal = atom->nlocal;
+    const int nall = nlocal + atom->nghost;
+    const int inum = list->inum;
+    const int peratom = eflag_atom || vflag_atom;
+    int nthreads = peratom ? 1 : comm->nthreads;
+    if (nthreads < 1) nthreads = 1;
+    if (nthreads > inum) nthreads = inum > 0 ? inum : 1;
+    mrlammps::balanced_ranges(list->ilist, list->numneigh, inum, nthreads, ranges);
+    if ((int) acc.size() < nthreads) acc.resize(nthreads);
+    for (int t = 0; t < nthreads; t++) acc[t] = Tally();
+
+    if (peratom) {
+      pair_loop<1>(0, inum, f, acc[0]);
+    } else if (nthreads == 1) {
+      pair_loop<0>(0, inum, f, acc[0]);
+    } else {
+      tbuf.reserve(nthreads, nall, 3);
+#if defined(_OPENMP)
+#pragma omp parallel num_threads(nthreads)
+#endif
+      {
+        const int t = mrlammps::thread_id();
+        if (t == 0) {
+          pair_loop<0>(ranges[0], ranges[1], f, acc[0]);
+        } else {
+          tbuf.zero(t);
+          // the buffer as rows of 3 (its row pointers: a small per-thread array)
+          std::vector<double *> rows(nall);
+          double *b = tbuf.of(t);
+          for (int i = 0; i < nall; i++) rows[i] = b + 3 * (size_t) i;
+          pair_loop<0>(ranges[t], ranges[t + 1], rows.data(), acc[t]);
+        }
+#if defined(_OPENMP)
+#pragma omp barrier
+#endif
+        int from, to;
+        mrlammps::even_slice(nall, nthreads, t, from, to);
+        tbuf.add_to(f, from, to);
+      }
+    }
+    // the threads' sums in thread order
+    for (int t = 0; t < nthreads; t++) {
+      if (!peratom) {
+        if (eflag_global) eng_vdwl += acc[t].eng;
+        if (vflag_global)
+          for (int p = 0; p < 6; p++) virial[p] += acc[t].v[p];
+      }
+      for (int p = 0; p < 9; p++) virial9[p] += acc[t].v9[p];
+    }
+  }
+
+  struct Tally {
+    double eng = 0.0;
+    double v[6] = {0, 0, 0, 0, 0, 0};
+    double v9[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  };
+  std::vector<Tally> acc;
+  std::vector<int> ranges;
+  mrlammps::ThreadBuffers tbuf;
+
+  // c_m(r, theta) of docs/model.md for a pair at distance r (contact distance d) whose axis
+  // makes |cos| = cz with the field
+  static inline double multibody(double r, double d, double cz)
+  {
+    if (cz > 1.0) cz = 1.0;
+    const double theta = acos(cz) * (180.0 / M_PI);
+    const double s = 3.0 - 2.0 * r / d;
+    return 1.0 + s * s * (0.6017 / (1.0 + exp((theta - 34.55) / 12.52)) - 0.2279);
+  }
+
+  /* Pairs of the list's i-range [iifrom, iito): forces into f (rows of 3 over owned +
+     ghost atoms), sums into t. PERATOM: through ev_tally_xyz (global and per-atom). */
+  template <int PERATOM> void pair_loop(int iifrom, int iito, double **f, Tally &t)
   {
     double **x = atom->x;
     double **mu = atom->mu;
@@ -561,17 +646,22 @@ class PairMrDipole : public Pair {
     const int nlocal = atom->nlocal;
     const int newton_pair = force->newton_pair;
     const double qqrd2e = force->qqrd2e;
+    const int eglobal = eflag_global, vglobal = vflag_global;
 
-    const int inum = list->inum;
     const int *ilist = list->ilist;
     const int *numneigh = list->numneigh;
     int **firstneigh = list->firstneigh;
+    double v9[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+    double eng = 0.0;
 
-    for (int ii = 0; ii < inum; ii++) {
+    for (int ii = iifrom; ii < iito; ii++) {
       const int i = ilist[ii];
       const int itype = type[i];
       const double xtmp = x[i][0], ytmp = x[i][1], ztmp = x[i][2];
       const double mix = mu[i][0], miy = mu[i][1], miz = mu[i][2];
+      const double radi = radius[i];
+      const double *cutsqi = cutsq[itype];
+      const double *cmi = cm[itype];
       const int *jlist = firstneigh[i];
       const int jnum = numneigh[i];
       double fxi = 0.0, fyi = 0.0, fzi = 0.0;
@@ -584,7 +674,7 @@ class PairMrDipole : public Pair {
         const double dely = ytmp - x[j][1];
         const double delz = ztmp - x[j][2];
         const double rsq = delx * delx + dely * dely + delz * delz;
-        if (rsq >= cutsq[itype][jtype] || rsq == 0.0) continue;
+        if (rsq >= cutsqi[jtype] || rsq == 0.0) continue;
 
         const double r = sqrt(rsq);
         const double rinv = 1.0 / r;
@@ -593,19 +683,11 @@ class PairMrDipole : public Pair {
         const double mimj = mix * mjx + miy * mjy + miz * mjz;
         const double min = mix * nx + miy * ny + miz * nz;
         const double mjn = mjx * nx + mjy * ny + mjz * nz;
+        const double d = radi + radius[j];
 
         double c = 1.0;
-        if (cm[itype][jtype] != 0.0) {
-          const double d = radius[i] + radius[j];
-          if (r <= 1.5 * d) {
-            // angle between pair axis and field axis z, folded into [0, 90] deg
-            double cz = fabs(nz);
-            if (cz > 1.0) cz = 1.0;
-            const double theta = acos(cz) * (180.0 / M_PI);
-            const double s = 3.0 - 2.0 * r / d;
-            c = 1.0 + s * s * (0.6017 / (1.0 + exp((theta - 34.55) / 12.52)) - 0.2279);
-          }
-        }
+        const int withcm = cmi[jtype] != 0.0;
+        if (withcm && r <= 1.5 * d) c = multibody(r, d, fabs(nz));
 
         // inner F: spheres pushed into each other through the capped contact (r < F d)
         // feel the force at F d along their actual axis: the point-dipole law (and c_m,
@@ -613,20 +695,14 @@ class PairMrDipole : public Pair {
         // own head-to-tail attraction would outgrow any cap and collapse it
         double rinv_m = rinv;
         if (inner > 0.0) {
-          const double rmin = inner * (radius[i] + radius[j]);
+          const double rmin = inner * d;
           if (r < rmin) {
             rinv_m = 1.0 / rmin;
-            if (cm[itype][jtype] != 0.0) {
-              double cz = fabs(nz);
-              if (cz > 1.0) cz = 1.0;
-              const double theta = acos(cz) * (180.0 / M_PI);
-              const double s = 3.0 - 2.0 * rmin / (radius[i] + radius[j]);
-              c = 1.0 + s * s * (0.6017 / (1.0 + exp((theta - 34.55) / 12.52)) - 0.2279);
-            }
+            if (withcm) c = multibody(rmin, d, fabs(nz));
           }
         }
-        const double r4inv = rinv_m * rinv_m * rinv_m * rinv_m;
-        const double pre = 3.0 * qqrd2e * r4inv * c;
+        const double r2inv_m = rinv_m * rinv_m;
+        const double pre = 3.0 * qqrd2e * r2inv_m * r2inv_m * c;
         const double a = -mimj + 5.0 * min * mjn;
         const double fx = pre * (a * nx - min * mjx - mjn * mix);
         const double fy = pre * (a * ny - min * mjy - mjn * miy);
@@ -635,30 +711,50 @@ class PairMrDipole : public Pair {
         fxi += fx;
         fyi += fy;
         fzi += fz;
-        if (newton_pair || j < nlocal) {
+        const int jlocal = j < nlocal;
+        if (newton_pair || jlocal) {
           f[j][0] -= fx;
           f[j][1] -= fy;
           f[j][2] -= fz;
         }
 
         // full non-symmetric virial, weighted as ev_tally_xyz weights the global one
-        double wgt = 1.0;
-        if (!newton_pair) wgt = 0.5 * ((i < nlocal) + (j < nlocal));
-        const double dl[3] = {delx, dely, delz};
-        const double ff[3] = {fx, fy, fz};
-        for (int p = 0; p < 3; p++)
-          for (int q = 0; q < 3; q++) virial9[3 * p + q] += wgt * dl[p] * ff[q];
+        const double wgt = newton_pair ? 1.0 : 0.5 * (1 + jlocal);
+        const double wx = wgt * delx, wy = wgt * dely, wz = wgt * delz;
+        v9[0] += wx * fx;
+        v9[1] += wx * fy;
+        v9[2] += wx * fz;
+        v9[3] += wy * fx;
+        v9[4] += wy * fy;
+        v9[5] += wy * fz;
+        v9[6] += wz * fx;
+        v9[7] += wz * fy;
+        v9[8] += wz * fz;
 
-        if (evflag) {
+        if (PERATOM) {
           double evdwl = 0.0;
-          if (eflag_either) evdwl = qqrd2e * (mimj - 3.0 * min * mjn) * rinv_m * rinv_m * rinv_m;
+          if (eflag_either) evdwl = qqrd2e * (mimj - 3.0 * min * mjn) * r2inv_m * rinv_m;
           ev_tally_xyz(i, j, nlocal, newton_pair, evdwl, 0.0, fx, fy, fz, delx, dely, delz);
+        } else if (eglobal) {
+          eng += wgt * qqrd2e * (mimj - 3.0 * min * mjn) * r2inv_m * rinv_m;
         }
       }
       f[i][0] += fxi;
       f[i][1] += fyi;
       f[i][2] += fzi;
     }
+    t.eng += eng;
+    // ev_tally_xyz's global virial v = (xx, yy, zz, xy, xz, yz) of del_a F_b, with the same
+    // weights: the matching entries of virial9, product for product
+    if (!PERATOM && vglobal) {
+      t.v[0] += v9[0];
+      t.v[1] += v9[4];
+      t.v[2] += v9[8];
+      t.v[3] += v9[1];
+      t.v[4] += v9[2];
+      t.v[5] += v9[5];
+    }
+    for (int p = 0; p < 9; p++) t.v9[p] += v9[p];
   }
 
   void allocate()

@@ -5,6 +5,10 @@
 #ifndef MRLAMMPS_PLUGIN_H
 #define MRLAMMPS_PLUGIN_H
 
+#include "lmptype.h"
+
+#include <vector>
+
 extern "C" {
 typedef void *(lammpsplugin_factory1)(void *);
 typedef void *(lammpsplugin_factory2)(void *, int, char **);
@@ -26,7 +30,7 @@ void lammpsplugin_init(void *lmp, void *handle, void *regfunc);
 
 namespace mrlammps {
 // One contact of pair mr/contact's last force evaluation, as compute mr/contacts reads it
-// (extract "mr/contact:records": a std::vector of these, this rank's pairs only).
+// (ContactSource below).
 struct ContactRecord {
   int i, j;          // local / ghost atom indices (valid until the next reneighbouring)
   double del[3];     // x_i - x_j
@@ -34,6 +38,16 @@ struct ContactRecord {
   double r;          // centre distance
   double overlap;    // radius_i + radius_j - r
   int capped;        // 1: the normal force was clipped at the cap
+};
+
+// What compute mr/contacts reads from pair mr/contact (extract "mr/contact:source"): the
+// contacts of the pair's last force evaluation, this rank's pairs only, and its step.
+class ContactSource {
+ public:
+  virtual const std::vector<ContactRecord> &contact_records(LAMMPS_NS::bigint &step) = 0;
+
+ protected:
+  ~ContactSource() = default;    // never deleted through this interface
 };
 
 // Registers one style; exactly one of v1 (pair) / v2 (fix, compute) is set.

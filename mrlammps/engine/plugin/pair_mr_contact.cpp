@@ -39,12 +39,13 @@
    its order are those of the single-rank store it replaces, so results do not change.
 
    compute mr/contacts reads the contacts of the last force evaluation from this style
-   (extract "mr/contact:records"), so every contact is counted once over all ranks with
+   (extract "mr/contact:source": contact_records, built from the slots when read), so every contact is counted once over all ranks with
    exactly the tangential force the rank that computed it applied.
    The style is registered by mrlammps::register_contact(), called from
    lammpsplugin_init() in mrlammps_plugin.cpp. */
 
 #include "mrlammps_plugin.h"
+#include "mr_threads.h"
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
@@ -59,10 +60,20 @@
 #include "update.h"
 #include "utils.h"
 
+#include <array>
 #include <cmath>
 #include <cstring>
 #include <mpi.h>
 #include <vector>
+
+// The wheel ships no neigh_request.h: the one member function used here, by its exported
+// symbol (LAMMPS_NS::NeighRequest::set_cutoff(double) in liblammps).
+namespace LAMMPS_NS {
+class NeighRequest {
+ public:
+  void set_cutoff(double);
+};
+}    // namespace LAMMPS_NS
 
 using namespace LAMMPS_NS;
 using namespace FixConst;
@@ -98,18 +109,28 @@ inline void cross3(const double *a, const double *b, double *c)
 
 class FixMrContactHistory;
 
-class PairMrContact : public Pair {
+class PairMrContact : public Pair, public mrlammps::ContactSource {
  public:
-  // --- per-neighbour slots (valid between two post_neighbor calls of the history fix)
+  // --- the contact list: the pairs of LAMMPS's list (which may reach much further, e.g. a copy
+  // of pair mr/dipole's 4 d list) that can touch before the next build, r < r_i + r_j + skin,
+  // trimmed by the history fix after every build; and its per-neighbour slots (both valid
+  // between two post_neighbor calls of the history fix)
+  std::vector<int> sneigh;         // the contact list's j (atom indices), by i from first[i]
   std::vector<bigint> first;       // by local atom index: first slot of i (-1: not in the list)
-  std::vector<int> count;          // by local atom index: its neighbour count at the build
+  std::vector<int> count;          // by local atom index: its contact-list neighbours
+  bigint slots_lastcall = -1;      // neighbor->lastcall (the step of its build) when the contact list was made
   std::vector<double> slotval;     // SLOT doubles per slot
   std::vector<char> touch;         // 1: the pair touched at the last evaluation
   int slots_valid = 0;
   int slots_inum = -1;
-  // --- contacts of the last force evaluation (compute mr/contacts)
+  // --- contacts of the last force evaluation (compute mr/contacts, contact_records)
   std::vector<mrlammps::ContactRecord> records;
-  bigint records_step = -1;
+  bigint records_step = -1;      // the step of the last force evaluation
+  bigint records_filled = -1;    // the step `records` were built for
+  // --- OpenMP threads (mr_threads.h)
+  std::vector<int> ranges;
+  std::vector<std::array<double, 6>> acc;
+  mrlammps::ThreadBuffers fbuf, tbuf;
 
   FixMrContactHistory *fix_history = nullptr;
 
@@ -132,55 +153,111 @@ class PairMrContact : public Pair {
   void compute(int eflag, int vflag) override
   {
     ev_init(eflag, vflag);
+    const int inum = list->inum;
+    const int *ilist = list->ilist;
+
+    if (!slots_valid || inum != slots_inum || slots_lastcall != neighbor->lastcall)
+      error->one(FLERR, "Pair mr/contact: contact history slots do not match the neighbour list "
+                        "(fix {} missing or not called after the last list build)", HISTORY_FIX_ID);
+    for (int ii = 0; ii < inum; ii++)
+      if (first[ilist[ii]] < 0)
+        error->one(FLERR, "Pair mr/contact: atom {} has no contact history slots", atom->tag[ilist[ii]]);
+    const int *numneigh = count.data();
+    // compute mr/contacts reads this evaluation's contacts from the slots (contact_records)
+    records_step = update->ntimestep;
+    records_filled = -1;
+
+    double **f = atom->f;
+    double **torque = atom->torque;
+    const int nall = atom->nlocal + atom->nghost;
+    const int peratom = vflag_atom || eflag_atom;
+    int nthreads = peratom ? 1 : comm->nthreads;
+    if (nthreads < 1) nthreads = 1;
+    if (nthreads > inum) nthreads = inum > 0 ? inum : 1;
+    mrlammps::balanced_ranges(ilist, numneigh, inum, nthreads, ranges);
+    if ((int) acc.size() < nthreads) acc.resize(nthreads);
+    for (int t = 0; t < nthreads; t++)
+      for (int p = 0; p < 6; p++) acc[t][p] = 0.0;
+
+    if (peratom) {
+      contact_loop<1>(0, inum, f, torque, acc[0].data());
+    } else if (nthreads == 1) {
+      contact_loop<0>(0, inum, f, torque, acc[0].data());
+    } else {
+      fbuf.reserve(nthreads, nall, 3);
+      tbuf.reserve(nthreads, nall, 3);
+#if defined(_OPENMP)
+#pragma omp parallel num_threads(nthreads)
+#endif
+      {
+        const int t = mrlammps::thread_id();
+        if (t == 0) {
+          contact_loop<0>(ranges[0], ranges[1], f, torque, acc[0].data());
+        } else {
+          fbuf.zero(t);
+          tbuf.zero(t);
+          std::vector<double *> frows(nall), trows(nall);
+          double *fb = fbuf.of(t), *tb = tbuf.of(t);
+          for (int i = 0; i < nall; i++) {
+            frows[i] = fb + 3 * (size_t) i;
+            trows[i] = tb + 3 * (size_t) i;
+          }
+          contact_loop<0>(ranges[t], ranges[t + 1], frows.data(), trows.data(), acc[t].data());
+        }
+#if defined(_OPENMP)
+#pragma omp barrier
+#endif
+        int from, to;
+        mrlammps::even_slice(nall, nthreads, t, from, to);
+        fbuf.add_to(f, from, to);
+        tbuf.add_to(torque, from, to);
+      }
+    }
+    if (!peratom && vflag_global)
+      for (int t = 0; t < nthreads; t++)
+        for (int p = 0; p < 6; p++) virial[p] += acc[t][p];
+  }
+
+  /* The contacts of the list's i-range [iifrom, iito): forces and torques into f and tq
+     (rows of 3 over owned + ghost atoms; the atom arrays or a thread's buffers), the
+     global virial into v (PERATOM: through ev_tally_xyz, global and per-atom). */
+  template <int PERATOM>
+  void contact_loop(int iifrom, int iito, double **f, double **tq, double *v)
+  {
     const int history_update = update->setupflag == 0;
     const double dt = update->dt;
-
     double **x = atom->x;
-    double **v = atom->v;
-    double **f = atom->f;
+    double **vel = atom->v;
     double **omega = atom->omega;
-    double **torque = atom->torque;
     const double *radius = atom->radius;
     const int *type = atom->type;
     const int nlocal = atom->nlocal;
     const int newton_pair = force->newton_pair;
-
-    const int inum = list->inum;
+    const int vglobal = vflag_global;
     const int *ilist = list->ilist;
-    const int *numneigh = list->numneigh;
-    int **firstneigh = list->firstneigh;
 
-    if (!slots_valid || inum != slots_inum)
-      error->one(FLERR, "Pair mr/contact: contact history slots do not match the neighbour list "
-                        "(fix {} missing or not called after the last list build)", HISTORY_FIX_ID);
-
-    records.clear();
-    records_step = update->ntimestep;
-
-    for (int ii = 0; ii < inum; ii++) {
+    for (int ii = iifrom; ii < iito; ii++) {
       const int i = ilist[ii];
       const int itype = type[i];
       const double radi = radius[i];
-      const int *jlist = firstneigh[i];
-      const int jnum = numneigh[i];
-      if (first[i] < 0 || count[i] != jnum)
-        error->one(FLERR, "Pair mr/contact: contact history slots of atom {} do not match the "
-                          "neighbour list", atom->tag[i]);
+      const double xi0 = x[i][0], xi1 = x[i][1], xi2 = x[i][2];
+      const int *jlist = &sneigh[first[i]];
+      const int jnum = count[i];
       double *ivals = &slotval[SLOT * first[i]];
       char *itouch = &touch[first[i]];
 
       for (int jj = 0; jj < jnum; jj++) {
         const int j = jlist[jj] & NEIGHMASK;
-        const int jtype = type[j];
-        const double radj = radius[j];
-        double dx[3] = {x[i][0] - x[j][0], x[i][1] - x[j][1], x[i][2] - x[j][2]};
+        const double radsum = radi + radius[j];
+        double dx[3] = {xi0 - x[j][0], xi1 - x[j][1], xi2 - x[j][2]};
         const double rsq = dot3(dx, dx);
-        const double radsum = radi + radj;
         double *hist = &ivals[SLOT * jj];
         if (rsq >= radsum * radsum) {
           // no contact: its history is dropped, as pair granular zeroes it
-          itouch[jj] = 0;
-          for (int k = 0; k < SLOT; k++) hist[k] = 0.0;
+          if (itouch[jj]) {
+            itouch[jj] = 0;
+            for (int k = 0; k < SLOT; k++) hist[k] = 0.0;
+          }
           continue;
         }
         itouch[jj] = 1;
@@ -188,7 +265,7 @@ class PairMrContact : public Pair {
         double forces[3], fs[3], torquesi[3], torquesj[3];
         const double r = sqrt(rsq);
         int capped = 0;
-        contact(itype, jtype, dx, r, radi, radj, v[i], v[j], omega[i], omega[j], dt,
+        contact(itype, type[j], dx, r, radi, radius[j], vel[i], vel[j], omega[i], omega[j], dt,
                 history_update, hist, fs, forces, torquesi, torquesj, capped);
         hist[3] = fs[0];
         hist[4] = fs[1];
@@ -197,34 +274,75 @@ class PairMrContact : public Pair {
         f[i][0] += forces[0];
         f[i][1] += forces[1];
         f[i][2] += forces[2];
-        torque[i][0] += torquesi[0];
-        torque[i][1] += torquesi[1];
-        torque[i][2] += torquesi[2];
+        tq[i][0] += torquesi[0];
+        tq[i][1] += torquesi[1];
+        tq[i][2] += torquesi[2];
         if (newton_pair || j < nlocal) {
           f[j][0] -= forces[0];
           f[j][1] -= forces[1];
           f[j][2] -= forces[2];
-          torque[j][0] += torquesj[0];
-          torque[j][1] += torquesj[1];
-          torque[j][2] += torquesj[2];
+          tq[j][0] += torquesj[0];
+          tq[j][1] += torquesj[1];
+          tq[j][2] += torquesj[2];
         }
-        if (evflag)
+        if (PERATOM) {
           ev_tally_xyz(i, j, nlocal, newton_pair, 0.0, 0.0, forces[0], forces[1], forces[2],
                        dx[0], dx[1], dx[2]);
-
-        mrlammps::ContactRecord rec;
-        rec.i = i;
-        rec.j = j;
-        for (int k = 0; k < 3; k++) {
-          rec.del[k] = dx[k];
-          rec.ft[k] = fs[k];
+        } else if (vglobal) {
+          // ev_tally_xyz's global virial, inline
+          const double w = newton_pair ? 1.0 : 0.5 * (1 + (j < nlocal));
+          v[0] += w * dx[0] * forces[0];
+          v[1] += w * dx[1] * forces[1];
+          v[2] += w * dx[2] * forces[2];
+          v[3] += w * dx[0] * forces[1];
+          v[4] += w * dx[0] * forces[2];
+          v[5] += w * dx[1] * forces[2];
         }
-        rec.r = r;
-        rec.overlap = radsum - r;
-        rec.capped = capped;
-        records.push_back(rec);
       }
     }
+  }
+
+  /* compute mr/contacts: the contacts of the last force evaluation (step `step`), in the
+     order the pair loop visits them, built from the neighbour slots on first request (the
+     positions have not changed since: the compute is read after the step's forces). */
+  const std::vector<mrlammps::ContactRecord> &contact_records(bigint &step) override
+  {
+    step = records_step;
+    if (records_filled == records_step) return records;
+    records.clear();
+    if (slots_valid && list) {
+      double **x = atom->x;
+      const double *radius = atom->radius;
+      const int *type = atom->type;
+      for (int ii = 0; ii < list->inum; ii++) {
+        const int i = list->ilist[ii];
+        if (first[i] < 0) continue;
+        const int *jlist = &sneigh[first[i]];
+        const int jnum = count[i];
+        const double *ivals = &slotval[SLOT * first[i]];
+        const char *itouch = &touch[first[i]];
+        for (int jj = 0; jj < jnum; jj++) {
+          if (!itouch[jj]) continue;
+          const int j = jlist[jj] & NEIGHMASK;
+          mrlammps::ContactRecord rec;
+          rec.i = i;
+          rec.j = j;
+          for (int k = 0; k < 3; k++) {
+            rec.del[k] = x[i][k] - x[j][k];
+            rec.ft[k] = ivals[SLOT * jj + 3 + k];
+          }
+          rec.r = sqrt(dot3(rec.del, rec.del));
+          const double radsum = radius[i] + radius[j];
+          rec.overlap = radsum - rec.r;
+          int clipped = 0;
+          normal_force(type[i], type[j], rec.overlap, radius[i] * radius[j] / radsum, nullptr, &clipped);
+          rec.capped = clipped;
+          records.push_back(rec);
+        }
+      }
+    }
+    records_filled = records_step;
+    return records;
   }
 
   void settings(int narg, char **) override
@@ -332,8 +450,8 @@ class PairMrContact : public Pair {
   void *extract(const char *str, int &dim) override
   {
     dim = 0;
-    if (strcmp(str, "mr/contact:records") == 0) return (void *) &records;
-    if (strcmp(str, "mr/contact:records_step") == 0) return (void *) &records_step;
+    if (strcmp(str, "mr/contact:source") == 0)
+      return (void *) static_cast<mrlammps::ContactSource *>(this);
     return nullptr;
   }
 
@@ -353,9 +471,8 @@ class PairMrContact : public Pair {
   {
     if (a < 0 || a >= atom->nlocal || !slots_valid || a >= (int) first.size() || first[a] < 0)
       return nullptr;
-    const int *jlist = list->firstneigh[a];
-    const int jnum = list->numneigh[a];
-    if (jnum != count[a]) return nullptr;
+    const int *jlist = &sneigh[first[a]];
+    const int jnum = count[a];
     for (int jj = 0; jj < jnum; jj++) {
       const int j = jlist[jj] & NEIGHMASK;
       if (atom->tag[j] == partner && touch[first[a] + jj]) return &slotval[SLOT * (first[a] + jj)];
@@ -542,14 +659,12 @@ class FixMrContactHistory : public Fix {
     NeighList *list = pair->list;
     const int inum = list->inum;
     const int *ilist = list->ilist;
-    const int *numneigh = list->numneigh;
-    int **firstneigh = list->firstneigh;
 
     for (int i = 0; i < nall_neigh; i++) partners[i].clear();
     for (int ii = 0; ii < inum; ii++) {
       const int i = ilist[ii];
-      const int *jlist = firstneigh[i];
-      const int jnum = numneigh[i];
+      const int *jlist = &pair->sneigh[pair->first[i]];
+      const int jnum = pair->count[i];
       const double *ivals = &pair->slotval[SLOT * pair->first[i]];
       const char *itouch = &pair->touch[pair->first[i]];
       for (int jj = 0; jj < jnum; jj++) {
@@ -583,23 +698,39 @@ class FixMrContactHistory : public Fix {
     const int *numneigh = list->numneigh;
     int **firstneigh = list->firstneigh;
 
+    // the contact list: pairs closer than r_i + r_j + skin (any pair that touches before the
+    // next build: each atom moves less than skin / 2 until then)
+    double **x = atom->x;
+    const double *radius = atom->radius;
+    const double skin = neighbor->skin;
     pair->first.assign(nlocal, -1);
     pair->count.assign(nlocal, 0);
+    pair->sneigh.clear();
     bigint total = 0;
     for (int ii = 0; ii < inum; ii++) {
       const int i = ilist[ii];
+      const int *jfull = firstneigh[i];
+      const int jfullnum = numneigh[i];
       pair->first[i] = total;
-      pair->count[i] = numneigh[i];
-      total += numneigh[i];
+      for (int jj = 0; jj < jfullnum; jj++) {
+        const int jraw = jfull[jj];
+        const int j = jraw & NEIGHMASK;
+        const double dx = x[i][0] - x[j][0], dy = x[i][1] - x[j][1], dz = x[i][2] - x[j][2];
+        const double reach = radius[i] + radius[j] + skin;
+        if (dx * dx + dy * dy + dz * dz < reach * reach) pair->sneigh.push_back(jraw);
+      }
+      pair->count[i] = (int) (pair->sneigh.size() - total);
+      total = pair->sneigh.size();
     }
+    pair->slots_lastcall = neighbor->lastcall;
     pair->slotval.assign(SLOT * total, 0.0);
     pair->touch.assign(total, 0);
     for (int ii = 0; ii < inum; ii++) {
       const int i = ilist[ii];
       const std::vector<Partner> &mine = partners[i];
       if (mine.empty()) continue;
-      const int *jlist = firstneigh[i];
-      const int jnum = numneigh[i];
+      const int *jlist = &pair->sneigh[pair->first[i]];
+      const int jnum = pair->count[i];
       double *ivals = &pair->slotval[SLOT * pair->first[i]];
       char *itouch = &pair->touch[pair->first[i]];
       for (int jj = 0; jj < jnum; jj++) {
@@ -724,7 +855,17 @@ void PairMrContact::init_style()
     error->all(FLERR, "Pair mr/contact requires ghost atoms store velocity (comm_modify vel yes)");
   if (atom->map_style == Atom::MAP_NONE)
     error->all(FLERR, "Pair mr/contact requires an atom map (atom_modify map array)");
-  neighbor->add_request(this, NeighConst::REQ_SIZE);
+  double onerad = 0.0;
+  for (int i = 0; i < atom->nlocal; i++) onerad = MAX(onerad, atom->radius[i]);
+  MPI_Allreduce(&onerad, &maxrad, 1, MPI_DOUBLE, MPI_MAX, world);
+  // A plain half list to the largest contact distance 2 maxrad (+ skin): LAMMPS trims it from
+  // the longer list of another sub-style (pair mr/dipole's 4 d) instead of binning the atoms
+  // once more for a size list; pairs of smaller spheres are in it too, and the pair loop
+  // skips those not touching. Without atoms yet: the size list (radius_i + radius_j + skin).
+  if (maxrad > 0.0)
+    neighbor->add_request(this)->set_cutoff(2.0 * maxrad);
+  else
+    neighbor->add_request(this, NeighConst::REQ_SIZE);
 
   // the history fix: created once, before the first run (init_style runs before
   // Modify::init, so it is set up with the others)
@@ -736,10 +877,6 @@ void PairMrContact::init_style()
     if (!fix_history) error->all(FLERR, "Pair mr/contact: could not create its history fix");
     fix_history->pair = this;
   }
-
-  double onerad = 0.0;
-  for (int i = 0; i < atom->nlocal; i++) onerad = MAX(onerad, atom->radius[i]);
-  MPI_Allreduce(&onerad, &maxrad, 1, MPI_DOUBLE, MPI_MAX, world);
 }
 
 Pair *contact_creator(LAMMPS *lmp)
