@@ -77,7 +77,7 @@ def _parallel_for(args, scene) -> tuple[int, int, str]:
     """(MPI ranks, OpenMP threads per rank, why) of `run`. --ranks and --threads given: those.
     --ranks auto (the default): the ranks that pay (engine.parallel.ranks_that_pay), or one
     rank with OpenMP threads where engine.parallel.THREADS_BEFORE_RANKS says threads pay
-    more; --threads auto: OMP_NUM_THREADS when set, else the cores left to each rank where the
+    more, or where the scene is too small for ranks; --threads auto: OMP_NUM_THREADS when set, else the cores left to each rank where the
     plugin and LAMMPS have OpenMP (engine.parallel.threads_that_pay). Under an MPI launcher
     this process is one rank: only the threads are chosen, on its share of the cores."""
     threads = None if args.threads == "auto" else _whole(args.threads, "--threads", "OpenMP threads")
@@ -101,6 +101,10 @@ def _parallel_for(args, scene) -> tuple[int, int, str]:
             if threads > 1:
                 return 1, threads, f"one rank, {why}"
         ranks, why = ranks_that_pay(deck, cores)
+        if ranks == 1 and threads_supported(deck.plugin_path):  # too small for ranks: threads may still pay
+            threads, why_threads = threads_that_pay(deck, cores)
+            if threads > 1:
+                return 1, threads, f"one rank, {why_threads}"
         return ranks, 1, why
     ranks = _whole(args.ranks, "--ranks", "MPI ranks")
     threads = threads or threads_that_pay(deck, max(1, cores // ranks))[0]
