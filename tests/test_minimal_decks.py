@@ -20,12 +20,12 @@ def has(deck_text: str, word: str) -> bool:
 
 CASES = {
     "no field": (["field.H_kA_per_m=0"], ["dipole", "mr/dipole", "mag_virial", "mag_energy"],
-                 ["atom_style      sphere", "granular", "table"], ["vdw", "normal", "tangential"]),
+                 ["atom_style      sphere", "mr/contact", "table"], ["vdw", "normal", "tangential"]),
     "no magnetization": (["material.saturation_magnetization_A_per_m=0"], ["dipole", "mag_energy"],
-                         ["granular"], ["vdw", "normal", "tangential"]),
-    "frictionless": (["friction.mu=0"], ["mindlin"], ["linear_nohistory", "mr/dipole"],
+                         ["mr/contact"], ["vdw", "normal", "tangential"]),
+    "frictionless": (["friction.mu=0"], ["mindlin"], ["mr/contact", "mr/dipole"],
                      ["magnetic", "vdw", "normal"]),
-    "no van der Waals": (["material.hamaker_J=0"], ["table", "pres_vdw"], ["mr/dipole", "mindlin"],
+    "no van der Waals": (["material.hamaker_J=0"], ["table", "pres_vdw"], ["mr/dipole", "mr/contact"],
                          ["magnetic", "normal", "tangential"]),
     "no dumps": ([], ["dump", "stress/atom"], ["mr/dipole"], ["magnetic", "vdw", "normal", "tangential"]),
     "no shear": (["shear.rate_per_s=0"], ["deform"], ["mr/overdamped"], ["magnetic", "vdw", "normal", "tangential"]),

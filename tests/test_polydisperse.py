@@ -254,7 +254,8 @@ def test_packing_without_overlap_at_the_real_diameters():
 
 
 def test_monodisperse_default_deck_is_unchanged():
-    """The default scene's deck and files, byte for byte as rendered at main 8eb18b9."""
+    """The default scene's deck and files, byte for byte as rendered at main 8eb18b9 (its contact
+    pair since issue #23: mr/contact, the same hertz + mindlin law on a short list)."""
     deck = build_deck(load_scene(), "/opt/mrlammps/mrlammps_plugin.so")
     assert deck.text == (DATA / "default_scene_deck.lammps").read_text()
     files = {n: hashlib.sha256(t.encode()).hexdigest() for n, t in deck.files.items()}

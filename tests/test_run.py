@@ -46,7 +46,7 @@ def test_run_directory_holds_every_promised_file(small_run):
 def test_the_deck_is_the_one_that_ran_and_says_what_it_does(small_run):
     deck = (small_run / "in.lammps").read_text()
     assert "plugin          load" in deck and "mr/overdamped" in deck and "deform 1 xz erate" in deck
-    assert "remap v" in deck and "granular hertz" in deck and "tangential mindlin" in deck
+    assert "remap v" in deck and "pair_coeff      * * mr/contact " in deck  # hertz + mindlin (docs/model.md)
     assert deck.rstrip().splitlines()[-1].startswith("run ")
     log = (small_run / "log.lammps").read_text()
     assert "ERROR" not in log
