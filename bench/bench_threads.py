@@ -8,9 +8,12 @@ and one of 3 x STEPS (start-up and set-up cancel). Rows:
   rotation none; no plugin) on one core: the ratio column divides by its rate;
 - the full model (plugin) on 1 thread, on 2 OpenMP threads (`-pk omp 2`: the plugin's styles
   and LAMMPS's neighbour builds use comm->nthreads), on 2 MPI ranks;
-- each with the dipoles every step and every 8 steps (the default).
+- each with the dipoles every step and every 8 steps (the default);
+- the contact pair: the default deck (pair mr/contact on its own list to the contact
+  distance) against the same deck with LAMMPS's `granular hertz ... tangential mindlin ...`
+  (the route before issue #23; it walks the dipoles' 4 d list), 1 thread.
 
-    python bench/bench_threads.py [--n 2000] [--steps 1500] [--reps 2]
+    python bench/bench_threads.py [--n 2000] [--steps 1000] [--reps 5]
 
 Run on purpose on a quiet machine; never part of the tests.
 """
@@ -21,6 +24,7 @@ import argparse
 import os
 import platform
 import re
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -30,7 +34,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))  # run from a checkout
 sys.path.insert(0, str(ROOT / "bench"))
-from bench_parallel import NATIVE, render, scene_for  # noqa: E402
+from bench_parallel import NATIVE, render, scene_for
 
 BIN = Path(sys.executable).parent
 LMP, MPIRUN = str(BIN / "lmp"), str(BIN / "mpirun")
@@ -51,21 +55,40 @@ def loop_time(deck_dir: Path, ranks: int, threads: int, tag: str) -> float:
     return float(LOOP.search(log).group(1))
 
 
-def marginal_rate(short: Path, long: Path, steps: int, ranks: int, threads: int, reps: int) -> float:
-    """Steps per second between the short run and the long one (2 x steps more), best of reps."""
-    best = 0.0
-    for k in range(reps):
-        t_short = loop_time(short, ranks, threads, f"s{ranks}{threads}{k}")
-        t_long = loop_time(long, ranks, threads, f"l{ranks}{threads}{k}")
-        best = max(best, 2 * steps / (t_long - t_short))
-    return best
+def with_granular(deck_dir: Path, where: Path) -> Path:
+    """The deck in ``deck_dir`` with LAMMPS's granular pair instead of mr/contact: the same
+    hertz + mindlin law (tests/test_contact_options.py), the deck the package wrote before."""
+    where.mkdir()
+    for f in deck_dir.iterdir():
+        if f.is_file():
+            (where / f.name).write_bytes(f.read_bytes())
+    lines = []
+    for line in (deck_dir / "in.lammps").read_text().splitlines():
+        if line.startswith("pair_coeff      * * mr/contact "):
+            kn, kt, mu, fcap, spring = line.split()[4:]
+            assert float(fcap) == 0.0 and spring == "accumulated", line
+            line = f"pair_coeff      * * granular hertz {kn} 0.0 tangential mindlin {kt} 0.0 {mu}"
+        elif line.startswith(("pair_style", "compute")):
+            line = re.sub(r" mr/contact(?![s/])", " granular", line)
+        lines.append(line)
+    text = "\n".join(lines) + "\n"
+    assert "mr/contact " not in text
+    (where / "in.lammps").write_text(text)
+    return where
+
+
+def marginal_rate(short: Path, long: Path, steps: int, ranks: int, threads: int, tag: str) -> float:
+    """Steps per second between the short run and the long one (2 x steps more)."""
+    t_short = loop_time(short, ranks, threads, f"s{tag}")
+    t_long = loop_time(long, ranks, threads, f"l{tag}")
+    return 2 * steps / (t_long - t_short)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--n", type=int, default=2000)
-    ap.add_argument("--steps", type=int, default=1500)
-    ap.add_argument("--reps", type=int, default=2)
+    ap.add_argument("--steps", type=int, default=1000)
+    ap.add_argument("--reps", type=int, default=5)
     a = ap.parse_args()
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
@@ -74,22 +97,34 @@ def main() -> None:
         for label, extra, plugin in (("native", NATIVE, False), ("K=1", ["dipole.every_steps=1"], True),
                                      ("K=8", ["dipole.every_steps=8"], True)):
             for length in (1, 3):
-                scene, dt, _ = scene_for(a.n, length * a.steps, extra)
+                scene, _, _ = scene_for(a.n, length * a.steps, extra)
                 decks[label, length] = render(scene, plugin, tmp / f"{label}-{length}")
+                if plugin:
+                    decks[label + " granular", length] = with_granular(decks[label, length],
+                                                                       tmp / f"{label}-g{length}")
+        # (row label, deck, ranks, threads); every repetition measures every row in turn, so a
+        # slow spell of a shared machine spreads over all of them
+        rows = [("baseline: native styles, 1 core", "native", 1, 1)]
+        for model in ("K=1", "K=8"):
+            rows += [(f"full model, dipoles {model}, 1 thread", model, 1, 1),
+                     (f"full model, dipoles {model}, 2 OpenMP threads", model, 1, 2),
+                     (f"full model, dipoles {model}, 2 MPI ranks", model, 2, 1),
+                     (f"  {model}, contact pair granular, 1 thread", f"{model} granular", 1, 1)]
+        rates: dict[str, list[float]] = {label: [] for label, *_ in rows}
+        for k in range(a.reps):
+            for label, deck, ranks, threads in rows:
+                rates[label].append(marginal_rate(decks[deck, 1], decks[deck, 3], a.steps, ranks, threads,
+                                                  f"{k}{ranks}{threads}"))
         cpu = next((ln.split(":", 1)[1].strip() for ln in Path("/proc/cpuinfo").read_text().splitlines()
                     if ln.startswith("model name")), platform.processor())
         print(f"N = {a.n}; marginal cost per step between {a.steps} and {3 * a.steps} steps from the initial "
-              f"configuration; best of {a.reps}; {os.cpu_count()} cores, {cpu}")
-        base = marginal_rate(decks["native", 1], decks["native", 3], a.steps, 1, 1, a.reps)
-        print(f"  {'baseline: native styles, 1 core':<44} {base:8.1f} steps/s   1.00x")
-        for model in ("K=1", "K=8"):
-            one = None
-            for ranks, threads, what in ((1, 1, "1 rank, 1 thread"), (1, 2, "1 rank, 2 OpenMP threads"),
-                                         (2, 1, "2 MPI ranks")):
-                rate = marginal_rate(decks[model, 1], decks[model, 3], a.steps, ranks, threads, a.reps)
-                one = one or rate
-                print(f"  {f'full model, dipoles {model}, {what}':<44} {rate:8.1f} steps/s {rate / base:6.2f}x "
-                      f"({rate / one:.2f}x its 1 thread)")
+              f"configuration; median (min-max) of {a.reps} interleaved repetitions; {os.cpu_count()} cores, {cpu}")
+        med = {label: statistics.median(v) for label, v in rates.items()}
+        base = med[rows[0][0]]
+        for label, deck, ranks, threads in rows:
+            ref = med[f"full model, dipoles {deck.split()[0]}, 1 thread"] if deck != "native" else base
+            print(f"  {label:<46} {med[label]:8.1f} steps/s ({min(rates[label]):.0f}-{max(rates[label]):.0f})"
+                  f"  {med[label] / base:6.2f}x baseline  {med[label] / ref:5.2f}x the 1-thread mr/contact row")
     print(f"({time.perf_counter() - t0:.0f} s)")
 
 
