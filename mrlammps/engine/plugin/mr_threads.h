@@ -34,6 +34,15 @@ inline int thread_id()
 #endif
 }
 
+// Threads for a pair loop over inum atoms: LAMMPS's thread count, at most one per atom; one
+// thread when per-atom energies or virials are asked for (ev_tally_xyz writes them unguarded).
+inline int pair_thread_count(int nthreads, int inum, int peratom)
+{
+  if (peratom || nthreads < 1) return 1;
+  if (nthreads > inum) return inum > 0 ? inum : 1;
+  return nthreads;
+}
+
 // The i-loop [0, inum) of a neighbour list cut into nthreads contiguous ranges of about
 // equal work (1 + neighbours per i): bounds[t] .. bounds[t + 1] for thread t.
 inline void balanced_ranges(const int *ilist, const int *numneigh, int inum, int nthreads,
@@ -97,6 +106,45 @@ inline void even_slice(int n, int nthreads, int t, int &from, int &to)
   if (from > n) from = n;
   to = from + chunk;
   if (to > n) to = n;
+}
+
+// The i-loop of a pair style on nthreads threads. body(t, iifrom, iito, rows) runs thread t's
+// range [ranges[t], ranges[t + 1]) of the list with rows[k] the destination of array k
+// (NDEST arrays of rows of 3 over owned + ghost atoms: forces, torques): dest[k] itself for
+// thread 0, thread t's zeroed private buffer bufs[k] otherwise. After all threads have run,
+// the buffers are added to dest in thread order, each thread adding one slice of the atoms
+// (the same sums, in the same order, for a given thread count).
+template <int NDEST, class Body>
+void threaded_pair_loop(int nthreads, const std::vector<int> &ranges, int nall, double **const (&dest)[NDEST],
+                        ThreadBuffers (&bufs)[NDEST], Body &&body)
+{
+  for (int k = 0; k < NDEST; k++) bufs[k].reserve(nthreads, nall, 3);
+#if defined(_OPENMP)
+#pragma omp parallel num_threads(nthreads)
+#endif
+  {
+    const int t = thread_id();
+    double **rows[NDEST];
+    std::vector<double *> own[NDEST];    // a buffer's row pointers (a small per-thread array)
+    for (int k = 0; k < NDEST; k++) {
+      if (t == 0) {
+        rows[k] = dest[k];
+        continue;
+      }
+      bufs[k].zero(t);
+      own[k].resize(nall);
+      double *b = bufs[k].of(t);
+      for (int i = 0; i < nall; i++) own[k][i] = b + 3 * (std::size_t) i;
+      rows[k] = own[k].data();
+    }
+    body(t, ranges[t], ranges[t + 1], rows);
+#if defined(_OPENMP)
+#pragma omp barrier
+#endif
+    int from, to;
+    even_slice(nall, nthreads, t, from, to);
+    for (int k = 0; k < NDEST; k++) bufs[k].add_to(dest[k], from, to);
+  }
 }
 
 }    // namespace mrlammps

@@ -569,9 +569,7 @@ class PairMrDipole : public Pair {
     const int nall = nlocal + atom->nghost;
     const int inum = list->inum;
     const int peratom = eflag_atom || vflag_atom;
-    int nthreads = peratom ? 1 : comm->nthreads;
-    if (nthreads < 1) nthreads = 1;
-    if (nthreads > inum) nthreads = inum > 0 ? inum : 1;
+    const int nthreads = mrlammps::pair_thread_count(comm->nthreads, inum, peratom);
     mrlammps::balanced_ranges(list->ilist, list->numneigh, inum, nthreads, ranges);
     if ((int) acc.size() < nthreads) acc.resize(nthreads);
     for (int t = 0; t < nthreads; t++) acc[t] = Tally();
@@ -581,29 +579,11 @@ class PairMrDipole : public Pair {
     } else if (nthreads == 1) {
       pair_loop<0>(0, inum, f, acc[0]);
     } else {
-      tbuf.reserve(nthreads, nall, 3);
-#if defined(_OPENMP)
-#pragma omp parallel num_threads(nthreads)
-#endif
-      {
-        const int t = mrlammps::thread_id();
-        if (t == 0) {
-          pair_loop<0>(ranges[0], ranges[1], f, acc[0]);
-        } else {
-          tbuf.zero(t);
-          // the buffer as rows of 3 (its row pointers: a small per-thread array)
-          std::vector<double *> rows(nall);
-          double *b = tbuf.of(t);
-          for (int i = 0; i < nall; i++) rows[i] = b + 3 * (size_t) i;
-          pair_loop<0>(ranges[t], ranges[t + 1], rows.data(), acc[t]);
-        }
-#if defined(_OPENMP)
-#pragma omp barrier
-#endif
-        int from, to;
-        mrlammps::even_slice(nall, nthreads, t, from, to);
-        tbuf.add_to(f, from, to);
-      }
+      double **const dest[1] = {f};
+      mrlammps::threaded_pair_loop<1>(nthreads, ranges, nall, dest, buffers,
+                                      [&](int t, int from, int to, double ***rows) {
+                                        pair_loop<0>(from, to, rows[0], acc[t]);
+                                      });
     }
     // the threads' sums in thread order
     for (int t = 0; t < nthreads; t++) {
@@ -623,7 +603,7 @@ class PairMrDipole : public Pair {
   };
   std::vector<Tally> acc;
   std::vector<int> ranges;
-  mrlammps::ThreadBuffers tbuf;
+  mrlammps::ThreadBuffers buffers[1];    // forces
 
   // c_m(r, theta) of docs/model.md for a pair at distance r (contact distance d) whose axis
   // makes |cos| = cz with the field

@@ -130,7 +130,7 @@ class PairMrContact : public Pair, public mrlammps::ContactSource {
   // --- OpenMP threads (mr_threads.h)
   std::vector<int> ranges;
   std::vector<std::array<double, 6>> acc;
-  mrlammps::ThreadBuffers fbuf, tbuf;
+  mrlammps::ThreadBuffers buffers[2];    // forces, torques
 
   FixMrContactHistory *fix_history = nullptr;
 
@@ -171,9 +171,7 @@ class PairMrContact : public Pair, public mrlammps::ContactSource {
     double **torque = atom->torque;
     const int nall = atom->nlocal + atom->nghost;
     const int peratom = vflag_atom || eflag_atom;
-    int nthreads = peratom ? 1 : comm->nthreads;
-    if (nthreads < 1) nthreads = 1;
-    if (nthreads > inum) nthreads = inum > 0 ? inum : 1;
+    const int nthreads = mrlammps::pair_thread_count(comm->nthreads, inum, peratom);
     mrlammps::balanced_ranges(ilist, numneigh, inum, nthreads, ranges);
     if ((int) acc.size() < nthreads) acc.resize(nthreads);
     for (int t = 0; t < nthreads; t++)
@@ -184,34 +182,11 @@ class PairMrContact : public Pair, public mrlammps::ContactSource {
     } else if (nthreads == 1) {
       contact_loop<0>(0, inum, f, torque, acc[0].data());
     } else {
-      fbuf.reserve(nthreads, nall, 3);
-      tbuf.reserve(nthreads, nall, 3);
-#if defined(_OPENMP)
-#pragma omp parallel num_threads(nthreads)
-#endif
-      {
-        const int t = mrlammps::thread_id();
-        if (t == 0) {
-          contact_loop<0>(ranges[0], ranges[1], f, torque, acc[0].data());
-        } else {
-          fbuf.zero(t);
-          tbuf.zero(t);
-          std::vector<double *> frows(nall), trows(nall);
-          double *fb = fbuf.of(t), *tb = tbuf.of(t);
-          for (int i = 0; i < nall; i++) {
-            frows[i] = fb + 3 * (size_t) i;
-            trows[i] = tb + 3 * (size_t) i;
-          }
-          contact_loop<0>(ranges[t], ranges[t + 1], frows.data(), trows.data(), acc[t].data());
-        }
-#if defined(_OPENMP)
-#pragma omp barrier
-#endif
-        int from, to;
-        mrlammps::even_slice(nall, nthreads, t, from, to);
-        fbuf.add_to(f, from, to);
-        tbuf.add_to(torque, from, to);
-      }
+      double **const dest[2] = {f, torque};
+      mrlammps::threaded_pair_loop<2>(nthreads, ranges, nall, dest, buffers,
+                                      [&](int t, int from, int to, double ***rows) {
+                                        contact_loop<0>(from, to, rows[0], rows[1], acc[t].data());
+                                      });
     }
     if (!peratom && vflag_global)
       for (int t = 0; t < nthreads; t++)
