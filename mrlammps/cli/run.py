@@ -16,7 +16,6 @@ from mrlammps.deck.cost import cost_line
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import ignore_further, stop_requests
 from mrlammps.engine.parallel import (
-    THREADS_BEFORE_RANKS,
     available_cores,
     check_parallel,
     rank_count_problem,
@@ -76,8 +75,8 @@ def _whole(value: str, flag: str, what: str) -> int:
 def _parallel_for(args, scene) -> tuple[int, int, str]:
     """(MPI ranks, OpenMP threads per rank, why) of `run`. --ranks and --threads given: those.
     --ranks auto (the default): the ranks that pay (engine.parallel.ranks_that_pay), or one
-    rank with OpenMP threads where engine.parallel.THREADS_BEFORE_RANKS says threads pay
-    more, or where the scene is too small for ranks; --threads auto: OMP_NUM_THREADS when set, else the cores left to each rank where the
+    rank with OpenMP threads where the scene is too small for ranks (bench/README.md,
+    "Threads": at N = 2000 two ranks are as fast or faster); --threads auto: OMP_NUM_THREADS when set, else the cores left to each rank where the
     plugin and LAMMPS have OpenMP (engine.parallel.threads_that_pay). Under an MPI launcher
     this process is one rank: only the threads are chosen, on its share of the cores."""
     threads = None if args.threads == "auto" else _whole(args.threads, "--threads", "OpenMP threads")
@@ -96,10 +95,6 @@ def _parallel_for(args, scene) -> tuple[int, int, str]:
         if threads is not None:
             ranks, why = ranks_that_pay(deck, max(1, cores // threads))
             return ranks, threads, f"{why}, {threads} OpenMP thread{'s' * (threads > 1)} each (--threads)"
-        if THREADS_BEFORE_RANKS and threads_supported(deck.plugin_path):
-            threads, why = threads_that_pay(deck, cores)
-            if threads > 1:
-                return 1, threads, f"one rank, {why}"
         ranks, why = ranks_that_pay(deck, cores)
         if ranks == 1 and threads_supported(deck.plugin_path):  # too small for ranks: threads may still pay
             threads, why_threads = threads_that_pay(deck, cores)

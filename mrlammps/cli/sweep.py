@@ -187,8 +187,8 @@ def add_sweep_commands(sub) -> None:
                    help="run on --ranks K even above the cores or with a rank's part of the box shorter than the "
                         "interaction range (for testing; slow)")
     p.add_argument("--threads", type=int, default=None,
-                   help="OpenMP threads per MPI rank; default: 1 while there are at least as many runs as "
-                        "cores, else as for `mrlammps run` on each run's share of the cores")
+                   help="OpenMP threads per MPI rank; default: 1 (runs side by side, or the ranks that pay, use "
+                        "the cores)")
     p.add_argument("--scheduler", help="Dask scheduler address (tcp://host:8786) instead of local processes")
     p.add_argument("--dry-run", action="store_true", help="list the runs and render their decks, run nothing")
     p.add_argument("--retry-failed", action="store_true", help="rerun runs that failed before")

@@ -4,6 +4,7 @@ launch of a run under the mpich wheel's mpirun."""
 from __future__ import annotations
 
 import ctypes
+import functools
 import os
 import shutil
 import signal
@@ -67,9 +68,6 @@ def under_mpi_launcher() -> bool:
 
 # Spheres per OpenMP thread below which another thread does not pay (bench/README.md, "Threads").
 MIN_PARTICLES_PER_THREAD = 250
-# --ranks auto: one rank with OpenMP threads instead of several MPI ranks (bench/README.md,
-# "Threads": measured with bench/bench_threads.py)
-THREADS_BEFORE_RANKS = False
 
 
 def threads_supported(plugin_path: str | None) -> bool:
@@ -78,19 +76,14 @@ def threads_supported(plugin_path: str | None) -> bool:
     return plugin_path is not None and plugin_has_openmp(plugin_path) and lammps_has_openmp()
 
 
+@functools.cache
 def lammps_has_openmp() -> bool:
-    """LAMMPS's OPENMP package is installed (from a throwaway instance; cached per process)."""
-    global _OPENMP
-    if _OPENMP is None:
-        lmp = new_instance()
-        try:
-            _OPENMP = bool(lmp.has_package("OPENMP"))
-        finally:
-            lmp.close()
-    return _OPENMP
-
-
-_OPENMP: bool | None = None
+    """LAMMPS's OPENMP package is installed (from a throwaway instance; once per process)."""
+    lmp = new_instance()
+    try:
+        return bool(lmp.has_package("OPENMP"))
+    finally:
+        lmp.close()
 
 
 def threads_that_pay(deck: Deck, cores: int) -> tuple[int, str]:

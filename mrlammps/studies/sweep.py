@@ -51,14 +51,11 @@ from mrlammps.engine.interrupts import (
     worker_interrupted,
 )
 from mrlammps.engine.parallel import (
-    THREADS_BEFORE_RANKS,
     available_cores,
     die_with_parent,
     rank_count_problem,
     ranks_that_pay,
     run_on_ranks,
-    threads_supported,
-    threads_that_pay,
 )
 from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.record.run_record import RunRecord
@@ -255,8 +252,7 @@ def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None, sc
     that many (1 for the one not given), jobs = cores / (ranks x threads). Otherwise (auto): one
     rank and one thread each while there are at least as many runs as cores (side by side is
     the better use of the cores, bench/README.md); with fewer runs than cores each run gets its
-    share of the cores as the ranks that pay (engine.parallel.ranks_that_pay), or as OpenMP
-    threads where the plugin has them and engine.parallel.THREADS_BEFORE_RANKS says so."""
+    share of the cores as the ranks that pay (engine.parallel.ranks_that_pay)."""
 
     cores = available_cores()
     if ranks is not None or threads is not None or scheduler:
@@ -270,10 +266,7 @@ def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None, sc
         for s in todo:
             try:
                 deck = build_deck(scene_from_dict(s.scene_data), plugin_path)
-                if THREADS_BEFORE_RANKS and threads_supported(plugin_path):
-                    layout[s.key] = (1, min(share, threads_that_pay(deck, share)[0]))
-                else:
-                    layout[s.key] = (ranks_that_pay(deck, share)[0], 1)
+                layout[s.key] = (ranks_that_pay(deck, share)[0], 1)
             except Exception:  # noqa: BLE001  - a run that cannot build its deck fails in its worker
                 layout[s.key] = (1, 1)
     return jobs or max(1, min(len(todo) or 1, cores)), layout
