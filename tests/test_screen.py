@@ -91,3 +91,22 @@ def test_one_seed_gives_the_curve_and_a_first_look_but_no_verdict():
     assert row["single_run_interior_maximum"].startswith("yes (mu 2.5")
     flat = one.assign(tau_plate_total_Pa=500.0)
     assert screen.screen_rows(flat).iloc[0]["single_run_interior_maximum"].startswith("no ")
+
+
+def test_a_committed_table_of_runs_and_a_new_chunk_make_one_table(tmp_path):
+    # a chunk committed as its table (no run directories on a new machine) adds to the next
+    # one; the same run (key) in the later source replaces the earlier row
+    old = runs(lambda mu: 1000.0)
+    old["key"] = [f"k{i}" for i in range(len(old))]
+    old.loc[0, "status"] = "failed"
+    new = old.iloc[[0]].copy()
+    new["status"] = "completed"
+    extra = runs(lambda mu: 900.0, rotation="overdamped").iloc[:2].copy()
+    extra["key"] = ["x0", "x1"]
+    old.to_csv(tmp_path / "screen_results.csv", index=False)
+    pd.concat([new, extra]).to_csv(tmp_path / "chunk.csv", index=False)
+    table = screen.runs_table([tmp_path / "screen_results.csv", tmp_path / "chunk.csv"])
+    assert len(table) == len(old) + 2
+    assert table.set_index("key").loc["k0", "status"] == "completed"
+    with pytest.raises(SystemExit, match="neither a sweep directory nor a CSV"):
+        screen.runs_table([tmp_path / "missing"])

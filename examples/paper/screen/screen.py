@@ -3,6 +3,13 @@ the model's ingredients (rotation, normal-force cap, Mindlin stiffness, mutual i
 a sweep of screen_cap.toml and screen_nocap.toml, and one figure.
 
     python examples/paper/screen/screen.py sweeps/screen -o examples/paper/results
+    python examples/paper/screen/screen.py examples/paper/results/screen_results.csv sweeps/chunk3 \
+        -o examples/paper/results
+
+Each source is a sweep directory or a table of runs (``screen_results.csv``, written by an
+earlier call): a chunk committed as its table adds to the next chunk's sweep without its run
+directories, which a new machine does not have. A run (its ``key``) in a later source
+replaces the same run in an earlier one.
 
 Per combination, over friction coefficients mu (seeds are replicates; every error is the
 between-seed standard error, 2 seeds unless the row says otherwise):
@@ -203,12 +210,28 @@ def figure(table: pd.DataFrame, out: Path) -> Path:
     return out
 
 
+def runs_table(sources: list[str | Path]) -> pd.DataFrame:
+    """One row per run from ``sources`` (sweep directories or CSV tables of runs, in order):
+    a run in a later source replaces the same run (its ``key``) in an earlier one."""
+    tables = []
+    for source in map(Path, sources):
+        if source.is_dir():
+            tables.append(with_run_conditions(collect(source), source))
+        elif source.suffix == ".csv" and source.is_file():
+            tables.append(pd.read_csv(source))
+        else:
+            raise SystemExit(f"error: {source}: neither a sweep directory nor a CSV table of runs")
+    table = pd.concat(tables, ignore_index=True, sort=False)
+    return table.drop_duplicates("key", keep="last").reset_index(drop=True)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("sweep", help="the screen's sweep directory")
+    ap.add_argument("sources", nargs="+",
+                    help="sweep directories or tables of runs (an earlier screen_results.csv), in order")
     ap.add_argument("-o", "--output", default="examples/paper/results")
     args = ap.parse_args()
-    table = with_run_conditions(collect(args.sweep), Path(args.sweep))
+    table = runs_table(args.sources)
     out = Path(args.output)
     out.mkdir(parents=True, exist_ok=True)
     rows = screen_rows(table)
