@@ -284,11 +284,30 @@ def test_without_field_and_shear_the_step_comes_from_the_van_der_waals_force(tmp
 # 9, 10 (bad input), and issue 25 item 15 -------------------------------------------------------
 
 def scene_problems(capsys) -> list[str]:
-    """The problems a refused scene command listed (stderr: "error: ... N problem(s)", then
-    one "  - " line each), after checking there is no traceback."""
+    """The problems a refused scene command listed (stderr: one line "error: SOURCE: problem";
+    with several, "error: SOURCE: N problems", then one "  - " line each), after checking there
+    is no traceback."""
     err = capsys.readouterr().err
     assert "Traceback" not in err and err.startswith("error:"), err
-    return [line.strip()[2:] for line in err.splitlines() if line.startswith("  - ")]
+    lines = err.splitlines()
+    if len(lines) == 1:
+        return [lines[0].split(": ", 2)[2]]
+    return [line.strip()[2:] for line in lines if line.startswith("  - ")]
+
+
+@pytest.mark.parametrize("argv", [["validate", "--set", "friction.mu=-1"],
+                                  ["run", "--threads", "x", "--quiet"]])
+def test_one_bad_input_is_one_line_naming_the_field_and_its_range(tmp_path, capsys, argv):
+    # the standard: one clear line naming the field and the allowed range, exit code 2
+    if argv[0] == "run":
+        argv = [*argv, "-o", str(tmp_path / "r")]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1, err
+    field = "friction.mu = -1" if argv[0] == "validate" else "--threads: 'x'"
+    assert err.startswith("error: ") and field in err
+    assert ("allowed range [0, 10]" in err) if argv[0] == "validate" else ("whole number" in err)
+    assert not (tmp_path / "r").exists()
 
 
 @pytest.mark.parametrize("command", ["validate", "run"])

@@ -46,7 +46,11 @@ class SceneError(ValueError):
 
     def __init__(self, problems: list[str], source: str = "scene"):
         self.problems = problems
-        super().__init__(f"{source}: {len(problems)} problem(s)\n" + "\n".join(f"  - {p}" for p in problems))
+        if len(problems) == 1:  # one line: the field, what is wrong, the allowed range
+            only = problems[0]
+            super().__init__(only if only.startswith(f"{source}:") else f"{source}: {only}")
+        else:
+            super().__init__(f"{source}: {len(problems)} problems\n" + "\n".join(f"  - {p}" for p in problems))
 
 
 _TYPE_ERRORS = {"float_type", "int_type", "bool_type", "string_type", "int_from_float", "literal_error"}
