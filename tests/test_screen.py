@@ -110,3 +110,18 @@ def test_a_committed_table_of_runs_and_a_new_chunk_make_one_table(tmp_path):
     assert table.set_index("key").loc["k0", "status"] == "completed"
     with pytest.raises(SystemExit, match="neither a sweep directory nor a CSV"):
         screen.runs_table([tmp_path / "missing"])
+
+
+def test_a_factor_a_chunk_leaves_at_its_default_is_read_from_its_runs(tmp_path, monkeypatch):
+    # a sweep that does not vary the Mindlin stiffness has no such column: its value comes
+    # from each run's scene, so its runs join the combination of the chunk that stated it
+    table = pd.DataFrame([{"key": "a", "status": "completed", "kinetics.rotation": "none"}])
+
+    class Record:
+        def __init__(self, path):
+            self.scene_data = {"kinetics": {"mindlin_stiffness": "uncapped", "rotation": "none"}}
+
+    monkeypatch.setattr(screen, "RunRecord", Record)
+    out = screen.with_run_conditions(table, tmp_path)
+    assert out.loc[0, "kinetics.mindlin_stiffness"] == "uncapped"
+    assert out.loc[0, "kinetics.normal_force_cap"] is None  # no cap: absent from the scene

@@ -166,10 +166,12 @@ def conditions(table: pd.DataFrame) -> str:
 
 
 def with_run_conditions(table: pd.DataFrame, sweep_dir: Path) -> pd.DataFrame:
-    """The conditions of CONDITIONS_FIELDS that the sweep's table leaves out (the matrices'
-    base, not their [set]) as columns, read from each finished run's resolved scene."""
+    """The factors and conditions (FACTORS, CONDITIONS_FIELDS) that the sweep's table leaves
+    out (the matrices' base, not their axes or [set]) as columns, read from each finished
+    run's resolved scene: a chunk that does not vary a factor still says its value, and its
+    runs join the same combination as those of a chunk that did."""
     table = table.copy()
-    for f in CONDITIONS_FIELDS:
+    for f in (*FACTORS, *CONDITIONS_FIELDS):
         if f in table.columns:
             continue
         section, _, key = f.partition(".")
