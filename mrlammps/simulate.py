@@ -6,11 +6,24 @@ from the first step to the last file written.
     from mrlammps.simulate import run_scene
     result = run_scene(load_scene(), "runs/a")
     result.summary["steady_state"]["tau_plate_total_Pa"]
+
+``continue_run`` extends a finished or interrupted run from its last checkpoint
+(record.checkpoint) to a later end and, if asked, a new averaging window: it reads the LAMMPS
+restart file of the checkpoint (box and tilt, spheres, contact springs, step and clock) and the
+engine's state beside it (adaptive step, sample clock, cadence), keeps the samples taken up to
+the checkpoint and appends the rest to the same time series, dump and log. On one rank it
+follows, sample for sample and to round-off, the run asked for the longer time from the start
+(tests/test_continue.py). The directory then holds the longer run: scene.toml says its new
+run.time_s (and the sample cadence that ran), summary.json its statistics over the new window
+and, under ``continued``, the parts it was run in.
+
+    result = continue_run("runs/a", time_s=0.1)   # run on to 100 ms
 """
 
 from __future__ import annotations
 
 import contextlib
+import math
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -18,7 +31,14 @@ from typing import Any
 
 import pandas as pd
 
-from mrlammps.deck.build import MIN_WINDOW_SAMPLES, Deck, build_deck, check_sampling, quotable_path
+from mrlammps.deck.build import (
+    MIN_WINDOW_SAMPLES,
+    Deck,
+    ResumePoint,
+    build_deck,
+    check_sampling,
+    quotable_path,
+)
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.parallel import check_parallel, mpi_world
@@ -26,7 +46,18 @@ from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.engine.progress import RunProgress
 from mrlammps.engine.run import run_deck
 from mrlammps.engine.summary import run_summary, start_time
-from mrlammps.record.files import SUMMARY_FILE, TIMESERIES_PARQUET
+from mrlammps.record.checkpoint import (
+    Checkpoint,
+    CheckpointError,
+    continuation_identity,
+    rows_up_to,
+)
+from mrlammps.record.files import (
+    DUMP_FILE,
+    SUMMARY_FILE,
+    TIMESERIES_PARQUET,
+    atomic_write_text,
+)
 from mrlammps.record.run_record import RunRecord
 from mrlammps.record.rundir import (
     claim_files,
@@ -35,6 +66,7 @@ from mrlammps.record.rundir import (
     run_dir_lock,
     write_resolved_scene,
 )
+from mrlammps.scene.load import SceneError, scene_from_dict
 from mrlammps.scene.schema import Scene
 
 
@@ -171,3 +203,123 @@ def _warn_above_bound(deck: Deck) -> None:
             '(run.timestep_s = "auto" uses the bound)',
             file=sys.stderr,
         )
+
+
+CONTINUED_DECK_FILE = "in.continued.lammps"  # the deck of the last continuation (reads its checkpoint)
+
+
+def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average_from_s: float | None) -> Scene:
+    """``scene`` run on to ``time_s`` (the averaging window from ``average_from_s``, else the
+    scene's own rule), stating the sample cadence that ran (``run.sample_every_steps``), so
+    that the scene run from the start would give the same samples."""
+    data = scene.resolved()
+    data["run"]["time_s"] = time_s
+    data["run"]["sample_every_steps"] = checkpoint.sample_every
+    if average_from_s is not None:
+        data["run"]["average_from_s"] = average_from_s
+    new = scene_from_dict(data, "the continued scene")
+    if not new.average_from < time_s:
+        raise SceneError([f"run.average_from_s = {new.average_from:g} s: the averaging window must start before "
+                          f"the new end {time_s:g} s"], "the continued scene")
+    return new
+
+
+def check_continuable(run_dir: Path, scene: Scene, checkpoint: Checkpoint, time_s: float) -> None:
+    """What stops a continuation, as CheckpointError (one line each)."""
+    summary = RunRecord.load(run_dir).summary if RunRecord.exists(run_dir) else {}
+    if summary.get("status") == "failed":
+        raise CheckpointError(f"{run_dir}: the run failed ({summary.get('error')}); its last checkpoint "
+                              f"(step {checkpoint.step}) would only lead there again: change the scene and run it anew")
+    if continuation_identity(scene) != checkpoint.scene_hash:
+        raise CheckpointError(f"{run_dir}: scene.toml is not the scene of the checkpoint (changed since?): a run "
+                              "continues only with the scene it ran")
+    if scene.shear.oscillatory:
+        raise CheckpointError("continuing an oscillatory run is not supported yet: run it anew with the longer time")
+    if not time_s > checkpoint.time_s * (1 + 1e-12):
+        raise CheckpointError(f"--time {time_s * 1e3:g} ms: the run's checkpoint is at {checkpoint.time_s * 1e3:.6g} ms "
+                              "already; give a later end")
+
+
+def _trim_dump(path: Path, keep_through_step: int) -> None:
+    """Frames after ``keep_through_step`` cut from the dump (a run killed after its last
+    checkpoint had written them); the continued run writes them again. A frame starts at its
+    ``ITEM: TIME`` (``dump_modify time yes``) or else its ``ITEM: TIMESTEP`` line."""
+    if not path.is_file():
+        return
+    cut, offset, time_at, frame_at, want_step = None, 0, None, None, False
+    with open(path, "rb") as fh:
+        for line in fh:
+            if want_step:
+                if int(line) > keep_through_step:
+                    cut = frame_at
+                    break
+                want_step, time_at = False, None
+            elif line.startswith(b"ITEM: TIMESTEP"):
+                frame_at, want_step = (time_at if time_at is not None else offset), True
+            elif line.rstrip() == b"ITEM: TIME":
+                time_at = offset
+            offset += len(line)
+    if cut is not None:
+        with open(path, "r+b") as fh:
+            fh.truncate(cut)
+
+
+def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | None = None,
+                 progress: bool = False, threads: int = 1, stop: StopRequest | None = None) -> RunResult:
+    """Extend the run in ``run_dir`` from its last checkpoint to ``time_s`` seconds of
+    simulated time (CheckpointError, SceneError: why it cannot be, before LAMMPS starts)."""
+    run_dir = Path(run_dir)
+    rank, nranks = mpi_world()
+    if nranks > 1:
+        raise CheckpointError("continue runs on one MPI rank (use --threads); its restart file is read by any count")
+    with stop_requests(stop) as stop, run_dir_lock(run_dir):
+        checkpoint = Checkpoint.load(run_dir)
+        previous = RunRecord.load(run_dir).summary if RunRecord.exists(run_dir) else {}
+        scene = RunRecord(run_dir, {}).scene
+        check_continuable(run_dir, scene, checkpoint, time_s)
+        new_scene = continued_scene(scene, checkpoint, time_s, average_from_s)
+        plugin_path, plugin_note = _plugin(True)
+        resume = ResumePoint(restart_file=checkpoint.restart_file, step=checkpoint.step,
+                             sample_every=checkpoint.sample_every, dump_every_samples=checkpoint.dump_every_samples)
+        try:
+            deck = build_deck(new_scene, plugin_path, resume=resume)
+            check_sampling(new_scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, 0)
+        except DeckError as exc:
+            raise DeckError(f"{exc}. ({plugin_note})") from None
+        earlier = rows_up_to(run_dir, checkpoint.samples)
+        # frames the continuation writes again: after the checkpoint (a killed run), and on the
+        # fixed schedule the checkpoint's own (a new LAMMPS dumps at the setup of a dump step)
+        rewrites_own = not deck.adaptive_timestep and deck.dump_every and checkpoint.step % deck.dump_every == 0
+        _trim_dump(run_dir / DUMP_FILE, checkpoint.step - 1 if rewrites_own else checkpoint.step)
+        claim_files(run_dir, [CONTINUED_DECK_FILE])
+        atomic_write_text(run_dir / CONTINUED_DECK_FILE, deck.text)
+        write_resolved_scene(new_scene, run_dir)
+        bar = RunProgress(deck, progress)
+        started = start_time()
+        try:
+            outcome = run_deck(deck, run_dir, on_sample=bar, stop=stop, threads=threads, checkpoint=checkpoint,
+                               earlier_rows=earlier)
+        finally:
+            bar.close()
+        frame = pd.DataFrame(outcome.rows)
+        summary = run_summary(new_scene, deck, outcome, frame, plugin_note, started, nranks)
+        part = {"from_step": checkpoint.step, "from_time_s": checkpoint.time_s,
+                "to_time_s": float(frame["time_s"].iloc[-1]) if not frame.empty else checkpoint.time_s,
+                "started": started, "wall_s": outcome.wall_s, "status": outcome.status}
+        first = checkpoint.segments or [{"from_step": 0, "from_time_s": 0.0, "to_time_s": checkpoint.time_s,
+                                         "started": previous.get("provenance", {}).get("started"),
+                                         "wall_s": previous.get("provenance", {}).get("wall_s"),
+                                         "status": previous.get("status")}]
+        summary["continued"] = [*first, part]
+        with contextlib.suppress(OSError, ValueError):
+            _update_checkpoint_segments(run_dir, summary["continued"])
+        _write_record(RunRecord(run_dir, summary), frame)
+        return RunResult(run_dir=run_dir, status=summary["status"], summary=summary, timeseries=frame, rank=rank)
+
+
+def _update_checkpoint_segments(run_dir: Path, segments: list[dict]) -> None:
+    """The parts of the run, in the checkpoint it ended with (a further continuation lists them)."""
+    point = Checkpoint.load(run_dir)
+    point.segments = [s for s in segments if math.isfinite(s.get("to_time_s", math.nan))]
+    point.save(run_dir)
+

@@ -297,8 +297,11 @@ def test_bad_size_distribution_is_refused_in_one_line(case, tmp_path, capsys):
 
     assert main(["validate", str(_bad_scene(tmp_path, case))]) == 2
     out = capsys.readouterr()
-    problems = [line for line in (out.out + out.err).splitlines() if line.strip().startswith("- ")]
-    assert len(problems) == 1 and BAD[case][1] in problems[0], out.out + out.err
+    lines = (out.out + out.err).splitlines()
+    # one problem: one line "error: SOURCE: problem"; several: one "  - " line each
+    problems = [line for line in lines if line.strip().startswith("- ")] or [line for line in lines
+                                                                          if line.startswith("error: ")]
+    assert len(lines) == 1 and len(problems) == 1 and BAD[case][1] in problems[0], out.out + out.err
 
 
 def test_bad_size_distribution_exit_code_from_the_command_line(tmp_path):

@@ -23,6 +23,7 @@ from mrlammps.cli.study import add_flowcurve_parser, add_study_commands
 from mrlammps.cli.sweep import add_sweep_commands
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import ignore_further, sigterm_as_ctrl_c
+from mrlammps.record.checkpoint import CheckpointError
 from mrlammps.record.rundir import RunDirectoryError
 from mrlammps.scene.load import SceneError
 from mrlammps.studies.matrix import MatrixError
@@ -79,7 +80,7 @@ def _main(argv: list[str] | None) -> int:
         code = args.func(args)
         sys.stdout.flush()  # a closed pipe shows here, not at exit
         return code
-    except (SceneError, DeckError, MatrixError, RunDirectoryError, UsageError) as exc:
+    except (SceneError, DeckError, MatrixError, RunDirectoryError, UsageError, CheckpointError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     except OSError as exc:

@@ -10,6 +10,7 @@ from mrlammps.cli.common import (
     add_scene_arguments,
     check_input_outside,
     load_scene_args,
+    parse_time_s,
 )
 from mrlammps.deck.build import build_deck, deck_problems, quotable_path
 from mrlammps.deck.cost import cost_line
@@ -30,7 +31,7 @@ from mrlammps.record.files import DECK_FILE, PLUGIN_COPY
 from mrlammps.record.report import report
 from mrlammps.record.rundir import clear_run_dir, run_dir_lock
 from mrlammps.scene.load import SceneError
-from mrlammps.simulate import prepare, run_scene
+from mrlammps.simulate import continue_run, prepare, run_scene
 
 
 def cmd_validate(args) -> int:
@@ -145,6 +146,23 @@ def cmd_run(args) -> int:
         return 0 if result.ok else 1
 
 
+def cmd_continue(args) -> int:
+    """Extend a finished or interrupted run from its last checkpoint (mrlammps.resume)."""
+    with stop_requests() as stop:
+        run_dir = Path(args.run_dir)
+        if not run_dir.is_dir():
+            raise UsageError(f"{run_dir}: no such run directory")
+        time_s = parse_time_s(args.time)
+        average_from_s = parse_time_s(args.average_from) if args.average_from else None
+        threads = 1 if args.threads == "auto" else _whole(args.threads, "--threads", "OpenMP threads")
+        result = continue_run(run_dir, time_s=time_s, average_from_s=average_from_s, progress=not args.quiet,
+                              threads=threads, stop=stop)
+        if stop.requested:
+            ignore_further()
+        print(report(result))
+        return 0 if result.ok else 1
+
+
 def add_scene_commands(sub) -> None:
     """Subcommands: run a scene or write its deck."""
     p = sub.add_parser("run", help="run a scene and print its steady-state shear stress",
@@ -167,6 +185,17 @@ def add_scene_commands(sub) -> None:
                         "(default): OMP_NUM_THREADS if set, else the cores left to each rank (at least 250 "
                         "spheres per thread); results agree with one thread to round-off")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("continue", help="extend a finished or interrupted run from its last checkpoint",
+                       epilog="example:\n  mrlammps continue runs/a --time 100ms\n(runs on to 100 ms of simulated time)")
+    p.add_argument("run_dir", help="the run directory (holds checkpoint.json)")
+    p.add_argument("--time", required=True, help="the new end, simulated time with a unit (e.g. 100ms)")
+    p.add_argument("--average-from", help="start of the new averaging window (default: the scene's rule, "
+                                          "half of the new time unless run.average_from_s is set)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
+    p.add_argument("--threads", default="1", metavar="N",
+                   help="OpenMP threads (default 1; the trajectory is that of one thread to round-off)")
+    p.set_defaults(func=cmd_continue)
 
     p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp",
                        epilog="example:\n  mrlammps render scene.toml -o deck/ && cd deck && lmp -in in.lammps")

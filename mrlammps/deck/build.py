@@ -23,7 +23,12 @@ from mrlammps.deck.physics.catalog import contributions
 from mrlammps.deck.rendering import environment, macros
 from mrlammps.model.derived import Derived, derive, sphere_moments_red
 from mrlammps.model.packing import pack
-from mrlammps.model.timestep import TimestepChoice, choose_timestep, dipole_every_steps, timestep_problems
+from mrlammps.model.timestep import (
+    TimestepChoice,
+    choose_timestep,
+    dipole_every_steps,
+    timestep_problems,
+)
 from mrlammps.record.files import DECK_FILE, DUMP_FILE, PLUGIN_COPY
 from mrlammps.record.rundir import claim_files
 from mrlammps.scene.schema import Scene
@@ -54,6 +59,19 @@ MIN_WINDOW_SAMPLES = 8
 OSCILLATORY_SAMPLES_PER_PERIOD = 64
 
 
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a continued run starts (mrlammps continue): the LAMMPS restart file beside the
+    deck (``restart_file``, written at ``step``) and the sample and dump cadence of the run it
+    continues, which the continued deck keeps (a new run.time_s would otherwise choose
+    another)."""
+
+    restart_file: str
+    step: int
+    sample_every: int
+    dump_every_samples: int
+
+
 @dataclass
 class Deck:
     """A rendered deck: the script (body + standalone trailer) and its facts."""
@@ -76,6 +94,15 @@ class Deck:
     every_steps: int = 1  # K of pair mr/dipole (multiple time stepping)
     dump_every_samples: int = 0  # a dump frame every this many samples (0: no dump)
     physics: list[Contribution] = field(default_factory=list)  # the contributions, in deck order (mrlammps.deck.physics)
+    resume: ResumePoint | None = None  # a continued run: it starts from this restart file
+
+    def log_append_command(self, path: str | Path) -> str:
+        """The command that makes LAMMPS append its log to ``path`` (a continued run)."""
+        return _runtime().log_append(quotable_path(path, "the log file"))
+
+    def write_restart_command(self, path: str | Path) -> str:
+        """The command that writes a LAMMPS restart file at ``path`` (a checkpoint)."""
+        return _runtime().write_restart(quotable_path(path, "the checkpoint file"))
 
     @property
     def oscillatory(self) -> bool:
@@ -99,8 +126,9 @@ class Deck:
         return _runtime().stop_flag(1 if stop else 0)
 
     def dump_at_command(self, step: int | None) -> str:
-        """The command that makes the next dump frame fall on ``step`` (None: no frame due)."""
-        return _runtime().dump_every(DUMP_NEVER if step is None else int(step))
+        """The commands that make the next dump frame fall on ``step`` (None: no frame due;
+        runtime.lmp.j2 ``dump_every``: no compute is scheduled after a frame)."""
+        return _runtime().dump_done(DUMP_NEVER) if step is None else _runtime().dump_every(int(step), DUMP_NEVER)
 
     def body_in(self, directory: str | Path) -> str:
         """``body`` with the files it reads and writes (vdW table, dump) named by their
@@ -204,9 +232,12 @@ def oscillatory_timestep(scene: Scene, ts: TimestepChoice) -> TimestepChoice:
     return TimestepChoice(dt_s=dt, bound_s=ts.bound_s, limited_by=ts.limited_by, bounds_s=ts.bounds_s)
 
 
-def _schedule(scene: Scene, dt_s: float) -> tuple[int, int, int]:
-    """(total steps, steps between samples, steps between dump frames (0: none)) of a fixed dt."""
+def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> tuple[int, int, int]:
+    """(total steps, steps between samples, steps between dump frames (0: none)) of a fixed dt;
+    a continued run keeps the cadence of the run it continues (``resume``)."""
     total_steps = max(1, math.ceil(scene.run.time_s / dt_s - 1e-9))
+    if resume is not None:
+        return total_steps, resume.sample_every, resume.sample_every * resume.dump_every_samples
     sample_every = scene.run.sample_every_steps or max(1, total_steps // TARGET_SAMPLES)
     if scene.shear.oscillatory:  # dt divides the sample interval (oscillatory_timestep)
         interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
@@ -325,6 +356,8 @@ def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contri
         "standalone_dump_every": dump_every if (adaptive and dump_every) else None,
         "dump_file": DUMP_FILE,
         "oscillation": _oscillation_context(scene, dv),
+        "restart_file": None,  # a continued run reads its restart file instead of creating the spheres
+        "restart_step": None,
         **_ABSENT,
     }
     for c in physics:
@@ -377,12 +410,14 @@ def deck_problems(scene: Scene, dv: Derived | None = None, *, positions_given: b
 MAX_TOTAL_STEPS = 1e13
 
 
-def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -> Deck:
+def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None, *,
+               resume: ResumePoint | None = None) -> Deck:
     """Render the deck for ``scene``. ``plugin_path`` is the compiled package plugin, or None
     where it cannot be built (then only what plain LAMMPS can do correctly is allowed).
     File names in the deck are relative: LAMMPS runs in the directory the deck is written to.
     ``positions_d``: optional (N, 3) initial positions in units of d, inside the box
-    [0, L)^3, instead of random insertion (tests, prepared configurations)."""
+    [0, L)^3, instead of random insertion (tests, prepared configurations). ``resume``: a
+    continued run, which reads the box and the spheres from its restart file instead."""
     dv = derive(scene)
     problems = deck_problems(scene, dv, positions_given=positions_d is not None)
     if problems:
@@ -390,7 +425,7 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     ts = choose_timestep(scene, dv)
     if scene.shear.oscillatory:
         ts = oscillatory_timestep(scene, ts)
-    total_steps, sample_every, dump_every = _schedule(scene, ts.dt_s)
+    total_steps, sample_every, dump_every = _schedule(scene, ts.dt_s, resume)
     use_plugin = plugin_path is not None
     # The adaptive step resets dt between runs, which LAMMPS's fix move (the no-plugin route) refuses.
     adaptive = scene.run.timestep_s == "auto" and scene.run.adaptive_timestep and use_plugin
@@ -401,6 +436,11 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
     spheres = _spheres(scene, dv, positions_d)
     context = _context(scene, dv, ts, physics, plugin_path=plugin_path, positions=None if spheres else positions,
                        spheres=spheres, adaptive=adaptive, sample_every=sample_every, dump_every=dump_every)
+    if resume is not None:
+        context.update(restart_file=resume.restart_file, restart_step=int(resume.step))
+        files_read = {name for c in physics for name in c.files()}
+        if resume.restart_file in files_read:  # pragma: no cover - names are the package's own
+            raise DeckError(f"the restart file {resume.restart_file} clashes with a file of the deck")
     template = environment().get_template("scene.lmp.j2")
     body = template.render(**context, file_dir=None, standalone_run_steps=None)
     full = template.render(**context, file_dir=None, standalone_run_steps=run_commands(total_steps))
@@ -425,4 +465,5 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None) -
         every_steps=every_steps,
         dump_every_samples=dump_every // sample_every if dump_every else 0,
         physics=physics,
+        resume=resume,
     )

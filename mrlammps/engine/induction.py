@@ -57,6 +57,13 @@ class LammpsInduction:
         x = np.ctypeslib.as_array(raw).reshape(n, 3).astype(float) - np.asarray(boxlo)
         return x, (lx, ly, lz, xy, xz, yz)
 
+    def adopt(self, lmp) -> None:
+        """Take the instance's moments (a continued run's restart file) as the last solution,
+        from which the next refresh starts (collective on several ranks)."""
+        n = int(lmp.get_natoms())
+        raw = lmp.gather_atoms("mu", 1, 3)  # ordered by atom id, all ranks
+        self._by_id = np.ctypeslib.as_array(raw).reshape(n, 3).astype(float) / self.to_reduced
+
     def refresh(self, lmp) -> InducedMoments:
         t0 = time.perf_counter()
         x, box = self.positions_by_id(lmp)

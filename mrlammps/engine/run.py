@@ -11,10 +11,12 @@ from __future__ import annotations
 import contextlib
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
+from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck.build import Deck
 from mrlammps.engine.environment import describe_lammps
 from mrlammps.engine.health import SimulationFailed, check_health, explain_lammps_error
@@ -25,7 +27,14 @@ from mrlammps.engine.parallel import ParallelUnsupported, check_parallel, mpi_wo
 from mrlammps.engine.sampler import Sampler, timeseries_columns
 from mrlammps.engine.stepping import TimeStepper
 from mrlammps.model.induction import InductionNotConverged
-from mrlammps.record.files import DUMP_FILE, LOG_FILE, TIMESERIES_CSV
+from mrlammps.record.checkpoint import Checkpoint, CheckpointError, continuation_identity
+from mrlammps.record.files import (
+    CHECKPOINT_FILE,
+    DUMP_FILE,
+    LOG_FILE,
+    RESTART_FILES,
+    TIMESERIES_CSV,
+)
 from mrlammps.record.run_record import TimeseriesWriter
 from mrlammps.record.rundir import claim_files
 from mrlammps.record.statistics import steady_mean
@@ -43,14 +52,19 @@ class RunOutcome:
     timestep: dict[str, Any] | None = None  # the schedule that ran (mrlammps.engine.stepping.TimeStepper.describe)
     precision: dict[str, Any] | None = None  # run.target_sem_percent: what the extension reached
     threads: int = 1  # OpenMP threads per MPI rank the run used (LAMMPS's comm->nthreads)
+    first_step: int = 0  # a continued run: the step it started from (its checkpoint's)
+    checkpoint: dict[str, Any] | None = None  # the last checkpoint written (step, time_s), or why none could be
 
 
-def _start_induction(deck: Deck, lmp):
+def _start_induction(deck: Deck, lmp, resumed: bool = False):
     """Mutual induction hook (mrlammps.engine.induction): None without it; else the refresher,
-    after solving the moments of the initial configuration."""
+    after solving the moments of the initial configuration (a continued run: the moments of
+    its restart file are the solution already, and the next refresh starts from them)."""
 
     induction = make_induction(deck)
-    if induction:
+    if induction and resumed:
+        induction.adopt(lmp)
+    elif induction:
         _refresh_induction(induction, lmp, 0)
     return induction
 
@@ -70,6 +84,8 @@ def run_deck(
     screen: bool = False,
     stop: StopRequest | None = None,
     threads: int = 1,
+    checkpoint: Checkpoint | None = None,
+    earlier_rows: list[dict[str, float]] | None = None,
 ) -> RunOutcome:
     """Run ``deck`` (already written into ``run_dir``) in chunks of ``deck.sample_every``
     steps. Each sample is appended to timeseries.csv at once. Ctrl-C or SIGTERM stops the run
@@ -82,23 +98,38 @@ def run_deck(
     A scene that cannot run on K ranks raises ParallelUnsupported before any command runs.
     ``threads``: OpenMP threads per rank (engine.lammps_loader.new_instance; the plugin's
     styles and LAMMPS's neighbour builds use them; the trajectory is that of one thread to
-    round-off)."""
+    round-off).
+
+    Checkpoints (record.checkpoint) are written along the way and at the end of a run that
+    did not fail. ``checkpoint`` and ``earlier_rows``: a continued run (its deck built with
+    ``resume``), from that checkpoint's state with the samples it had taken."""
     run_dir = Path(run_dir)
     body = deck.body_in(run_dir)  # file names absolute: the working directory is never changed
     start = time.perf_counter()
     if mpi_world()[0] == 0:  # what LAMMPS and the time series will write, in the directory's file list
-        claim_files(run_dir, [LOG_FILE, TIMESERIES_CSV] + [DUMP_FILE] * bool(deck.dump_every))
-    lmp = new_instance(log=run_dir / LOG_FILE, screen=screen, threads=threads)
+        claim_files(run_dir, [LOG_FILE, TIMESERIES_CSV, CHECKPOINT_FILE, *RESTART_FILES]
+                    + [DUMP_FILE] * bool(deck.dump_every))
+    # a continued run appends to the log of the run it continues
+    lmp = new_instance(log=None if checkpoint else run_dir / LOG_FILE, screen=screen, threads=threads)
+    if checkpoint:
+        lmp.command(deck.log_append_command(run_dir / LOG_FILE))
     version = lmp.version()
     build = describe_lammps(lmp)
     rank, nranks = int(lmp.extract_setting("world_rank")), int(lmp.extract_setting("world_size"))
     used_threads = int(lmp.extract_setting("nthreads"))
     try:
         check_parallel(deck, nranks)
-    except ParallelUnsupported:
+        if checkpoint and checkpoint.lammps_version is not None and int(version) != checkpoint.lammps_version:
+            raise CheckpointError(f"the checkpoint was written by LAMMPS {checkpoint.lammps_version}, this is LAMMPS "
+                                  f"{version}: a restart file is not read across versions")
+    except (ParallelUnsupported, CheckpointError):
         lmp.close()
         raise
-    state = _RunState()
+    state = _RunState(resume=checkpoint, rows=list(earlier_rows or []))
+    if checkpoint:
+        state.steps_done = checkpoint.step
+        state.next_restart = RESTART_FILES[1] if checkpoint.restart_file == RESTART_FILES[0] else RESTART_FILES[0]
+        state.segments = list(checkpoint.segments)
     with contextlib.ExitStack() as stack:
         if stop is None:
             stop = stack.enter_context(stop_requests())
@@ -106,15 +137,18 @@ def run_deck(
     return RunOutcome(status=state.status, steps_done=state.steps_done, wall_s=time.perf_counter() - start,
                       error=state.error, rows=state.rows, lammps_version=version, lammps_build=build,
                       timestep=state.stepper.describe() if state.stepper is not None else None,
-                      precision=state.precision or None, threads=used_threads)
+                      precision=state.precision or None, threads=used_threads,
+                      first_step=checkpoint.step if checkpoint else 0, checkpoint=state.checkpoint_written)
 
 
-def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: int, state: "_RunState",
+def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: int, state: _RunState,
                 stop: StopRequest, on_sample) -> None:
     """The deck's setup and its sample intervals, every sample written at once; errors and
     stops end in ``state`` (never raised); the LAMMPS instance is closed at the end."""
     try:
-        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory), rank == 0) as series:
+        earlier = list(state.rows)
+        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory), rank == 0,
+                              earlier_rows=earlier) as series:
 
             def record(row: dict[str, float]) -> None:  # each sample on disk at once
                 series.append(row)
@@ -127,8 +161,11 @@ def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: in
 
             try:
                 sampler, induction = _start_run(lmp, deck, body, nranks, state)
-                record(sampler.sample(lmp, 0.0, state.stepper.dt_s))
-                _sample_loop(lmp, deck, state, record, sampler, induction, nranks, stop, on_sample)
+                if state.resume is None:
+                    record(sampler.sample(lmp, 0.0, state.stepper.dt_s))
+                _sample_loop(lmp, deck, state, record, sampler, induction, nranks, stop, on_sample, run_dir, rank)
+                if state.checkpoint_step != state.steps_done:  # the run's end (completed or stopped)
+                    _write_checkpoint(lmp, deck, run_dir, state, rank)
             except KeyboardInterrupt:
                 state.status = "interrupted"
             except SimulationFailed as exc:
@@ -157,6 +194,11 @@ class _RunState:
     stepper: TimeStepper | None = None
     precision: dict[str, Any] = field(default_factory=dict)
     write_error: str | None = None  # the time series could not be written (a full disk): the run stops
+    resume: Checkpoint | None = None  # a continued run: the checkpoint it started from
+    next_restart: str = RESTART_FILES[0]  # the restart file the next checkpoint writes (they alternate)
+    checkpoint_step: int | None = None  # the step of the last checkpoint written
+    checkpoint_written: dict[str, Any] | None = None
+    segments: list[dict[str, Any]] = field(default_factory=list)  # the parts a continued run had
 
 
 def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
@@ -169,24 +211,62 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
                                "Lower system.volume_fraction or system.n_particles.")
     sampler = Sampler(deck)
     state.stepper = TimeStepper(deck)
+    if state.resume is not None:
+        state.stepper.restore(state.resume.stepper)
+        state.checkpoint_step = state.resume.step
+        if int(lmp.get_thermo("step")) != state.resume.step:
+            raise SimulationFailed(f"the restart file is at step {int(lmp.get_thermo('step'))}, the checkpoint at "
+                                   f"step {state.resume.step}", "Continue from a whole checkpoint.")
     if nranks > 1:
         lmp.commands_string(deck.stop_agreement_commands())
-    induction = _start_induction(deck, lmp)
+    induction = _start_induction(deck, lmp, resumed=state.resume is not None)
     lmp.command("run 0 post no")
     return sampler, induction
 
 
+# Checkpoints along the way: about this many per run (record.checkpoint), besides the last.
+CHECKPOINTS_PER_RUN = 10
+
+
+def _checkpoint_every(deck: Deck, stepper: TimeStepper) -> int:
+    """Samples between two checkpoints along the way."""
+    samples = stepper.n_intervals if stepper.adaptive else math.ceil(stepper.total_steps / deck.sample_every)
+    return max(1, samples // CHECKPOINTS_PER_RUN)
+
+
+def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: int) -> None:
+    """A LAMMPS restart file and checkpoint.json at the current sample (collective). A
+    checkpoint that cannot be written (a full disk) is noted, and the run goes on."""
+    stepper, name = state.stepper, state.next_restart
+    try:
+        lmp.command(deck.write_restart_command(run_dir / name))
+        if rank == 0:
+            Checkpoint(restart_file=name, step=state.steps_done, time_s=stepper.time_s, samples=len(state.rows),
+                       sample_every=deck.sample_every, dump_every_samples=deck.dump_every_samples,
+                       stepper=stepper.state(), scene_hash=continuation_identity(deck.scene),
+                       lammps_version=int(lmp.version()), mrlammps=__version__, physics_version=PHYSICS_VERSION,
+                       segments=state.segments).save(run_dir)
+    except Exception as exc:  # noqa: BLE001 - LAMMPS's write error, or the JSON's OSError
+        state.checkpoint_written = {"error": f"no checkpoint at step {state.steps_done}: {exc}"}
+        return
+    state.next_restart = RESTART_FILES[1] if name == RESTART_FILES[0] else RESTART_FILES[0]
+    state.checkpoint_step = state.steps_done
+    state.checkpoint_written = {"step": state.steps_done, "time_s": stepper.time_s, "file": CHECKPOINT_FILE}
+
+
 def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, float]], None], sampler: Sampler,
-                 induction, nranks: int, stop: "StopRequest", on_sample) -> None:
+                 induction, nranks: int, stop: StopRequest, on_sample, run_dir: Path, rank: int) -> None:
     """Sample interval after sample interval until the stepper is done (or the precision
-    target extends it), a stop is agreed, or trouble raises SimulationFailed."""
+    target extends it), a stop is agreed, or trouble raises SimulationFailed; a checkpoint
+    every few samples."""
     stepper = state.stepper
+    every = _checkpoint_every(deck, stepper)
     while not stepper.done or _extend_for_precision(deck, state.rows, stepper, state.precision):
         interval = stepper.next_interval()
         if stepper.adaptive:
             lmp.command(deck.timestep_command(interval.dt_s))
             if interval.dump:
-                lmp.command(deck.dump_at_command(state.steps_done + interval.n_steps))
+                lmp.commands_string(deck.dump_at_command(state.steps_done + interval.n_steps))
         state.steps_done, state.status = _run_interval(lmp, deck, induction, state.steps_done, interval.n_steps,
                                                        interval.dt_s)
         # every rank takes the same decision at the same sample (collective on several ranks)
@@ -198,7 +278,7 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
         if stopping and stepper.done:
             state.status = "completed"  # the stop came with the last sample: the run is whole
         if interval.dump:
-            lmp.command(deck.dump_at_command(None))
+            lmp.commands_string(deck.dump_at_command(None))
         row = sampler.sample(lmp, stepper.time_s, interval.dt_s)
         record(row)
         check_health(lmp, row, deck, deck.scene.system.n_particles, sampler)
@@ -206,6 +286,8 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
             on_sample(row, state.steps_done)
         if stopping:
             break
+        if not stepper.done and stepper.intervals_done % every == 0:
+            _write_checkpoint(lmp, deck, run_dir, state, rank)
 
 
 # run.target_sem_percent: each extension adds this fraction of run.time_s.

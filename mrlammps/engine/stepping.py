@@ -114,6 +114,24 @@ class TimeStepper:
         else:
             self.time_s += steps * interval.dt_s
 
+    # What a checkpoint keeps of the schedule (record.checkpoint): with it, a continued run
+    # plans its intervals as the run it continues would have (tests/test_continue.py).
+    STATE = ("steps_done", "time_s", "intervals_done", "max_overlap_d", "dt_s", "dt_min_s", "dt_max_s")
+
+    def state(self) -> dict[str, float | int | None]:
+        return {k: (v if math.isfinite(v) else None) for k in self.STATE for v in [getattr(self, k)]}
+
+    def restore(self, state: dict[str, float | int | None]) -> None:
+        """Continue from ``state`` (a checkpoint's) towards this deck's end: run.time_s of the
+        continued scene, on the same grid of sample times."""
+        for k in self.STATE:
+            v = state[k]
+            setattr(self, k, (int(v) if k in ("steps_done", "intervals_done") else float(v)) if v is not None
+                    else math.inf)
+        if self.adaptive:
+            self.n_intervals = max(self.intervals_done + 1,
+                                   math.ceil(self.end_time_s / self.deck.sample_interval_s - 1e-9))
+
     def describe(self) -> dict[str, float | str]:
         return {
             "policy": "adaptive" if self.adaptive else "fixed",

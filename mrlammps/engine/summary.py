@@ -63,6 +63,7 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
             **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
+        **({"checkpoint": outcome.checkpoint} if getattr(outcome, "checkpoint", None) else {}),
         **_startup_section(scene, frame, reached, stats),
         "units": Units.of(deck.derived).as_dict(),
         "derived": deck.derived.as_dict(),
@@ -106,7 +107,9 @@ def _provenance(deck: Deck, outcome, started: str, nranks: int) -> dict[str, Any
         "started": started,
         "wall_s": outcome.wall_s,
         "steps": outcome.steps_done,
-        "steps_per_s": outcome.steps_done / outcome.wall_s if outcome.wall_s > 0 else float("nan"),
+        # of this part (a continued run: from its checkpoint's step on)
+        "steps_per_s": ((outcome.steps_done - getattr(outcome, "first_step", 0)) / outcome.wall_s
+                        if outcome.wall_s > 0 else float("nan")),
         "mpi_ranks": nranks,
         "omp_threads": getattr(outcome, "threads", 1),
         "environment": describe_environment(),

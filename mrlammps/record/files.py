@@ -25,6 +25,8 @@ PLUGIN_COPY = "mrlammps_plugin.so"  # `render`: the package plugin beside a stan
 OSCILLATORY_FILE = "oscillatory.csv"  # G', G'' of an oscillatory run (analyses.oscillatory)
 LISSAJOUS_FILE = "lissajous.png"
 SNAPSHOT_PREFIX = "snapshot_"  # snapshot_<step>.png, a snapshot's default name (analyses.snapshots)
+CHECKPOINT_FILE = "checkpoint.json"  # the engine's state at the last checkpoint (record.checkpoint)
+RESTART_FILES = ("checkpoint.a.restart", "checkpoint.b.restart")  # LAMMPS restart files, alternating
 FILE_LIST = ".mrlammps-files.json"  # the names the package wrote into a run directory (record.rundir)
 
 

@@ -202,7 +202,11 @@ class TimeseriesWriter:
     writes nothing. A write that fails (a full disk) never raises: ``error`` says what failed,
     ``written`` how many samples are on disk, and nothing more is written."""
 
-    def __init__(self, run_dir: str | Path, columns: list[str], enabled: bool = True):
+    def __init__(self, run_dir: str | Path, columns: list[str], enabled: bool = True,
+                 earlier_rows: list[dict[str, float]] | None = None):
+        """``earlier_rows``: a continued run's samples up to its checkpoint, written after the
+        header (the file is rebuilt beside the old one and renamed over it, so the old samples
+        are never lost half-way)."""
         self.path = Path(run_dir) / TIMESERIES_CSV
         self.error: str | None = None
         self.written = 0
@@ -210,10 +214,22 @@ class TimeseriesWriter:
         self._whole = 0  # bytes of whole rows on disk
         self._enabled = enabled
         try:
-            self._fh = open(self.path if enabled else os.devnull, "w", newline="")
-            self._writer = csv.DictWriter(self._fh, fieldnames=columns, extrasaction="raise")
-            self._writer.writeheader()
-            self._fh.flush()
+            if earlier_rows and enabled:
+                def rebuild(tmp: Path) -> None:
+                    with open(tmp, "w", newline="") as fh:
+                        writer = csv.DictWriter(fh, fieldnames=columns, extrasaction="raise")
+                        writer.writeheader()
+                        writer.writerows(earlier_rows)
+
+                atomic_write_with(self.path, rebuild)
+                self._fh = open(self.path, "a", newline="")
+                self._writer = csv.DictWriter(self._fh, fieldnames=columns, extrasaction="raise")
+                self.written = len(earlier_rows)
+            else:
+                self._fh = open(self.path if enabled else os.devnull, "w", newline="")
+                self._writer = csv.DictWriter(self._fh, fieldnames=columns, extrasaction="raise")
+                self._writer.writeheader()
+                self._fh.flush()
             self._whole = self._fh.tell()
         except OSError as exc:
             self._failed(exc)

@@ -12,6 +12,7 @@ from pathlib import Path
 
 from mrlammps import __version__
 from mrlammps.record.files import (
+    CHECKPOINT_FILE,
     DECK_FILE,
     DUMP_FILE,
     FILE_LIST,
@@ -19,6 +20,7 @@ from mrlammps.record.files import (
     LOG_FILE,
     PLUGIN_COPY,
     OSCILLATORY_FILE,
+    RESTART_FILES,
     SCENE_FILE,
     SNAPSHOT_PREFIX,
     STRUCTURE_PLOT_FILE,
@@ -59,12 +61,12 @@ DECK_FILES = (DECK_FILE, VDW_TABLE_FILE, SCENE_FILE, PLUGIN_COPY, *USER_FILE_COP
 # the analyses' (snapshot_<step>.png too). A directory's file list (FILE_LIST) records which
 # of them the package did write there; only those are ever deleted.
 RUN_FILES = (*DECK_FILES, *RUN_MARKERS, STRUCTURE_SUMMARY_FILE, STRUCTURE_TABLE_FILE, STRUCTURE_PLOT_FILE,
-             OSCILLATORY_FILE, LISSAJOUS_FILE)
+             OSCILLATORY_FILE, LISSAJOUS_FILE, CHECKPOINT_FILE, *RESTART_FILES)
 
 
 # Before the file lists (a run directory without FILE_LIST): --overwrite empties a directory
 # only if it holds nothing but these kinds of file (the earlier rule, kept for those runs).
-OWN_SUFFIXES = {".lammps", ".lammpstrj", ".table", ".toml", ".csv", ".parquet", ".json", ".png", ".tmp", ".lock"}
+OWN_SUFFIXES = {".restart", ".lammps", ".lammpstrj", ".table", ".toml", ".csv", ".parquet", ".json", ".png", ".tmp", ".lock"}
 
 
 class RunDirectoryError(ValueError):

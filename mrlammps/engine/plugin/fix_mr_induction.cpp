@@ -2,6 +2,7 @@
    MPI ranks (docs/model.md, "Magnetization laws"; field.mutual_induction).
 
      fix ID group mr/induction EVERY TOL CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N]
+                 [keep yes]
        EVERY   refresh the moments on steps with step % EVERY == 0 (and at the first setup)
        TOL     stop when max_i |p_new - p_old| <= TOL p_scale, p_scale = |p|(|h0|)
        CUTOFF  the dipole cut-off (reduced lengths), as pair mr/dipole's
@@ -14,6 +15,8 @@
        anderson M  depth of the Anderson acceleration of the iteration (default 5; 0: the plain
                iteration of solve_moments, step for step)
        maxiter N  (default 2000)
+       keep yes  the atoms' moments (from a restart file) are already solved for this step:
+               no solve at the first setup (a continued run, mrlammps continue)
 
    Units: moments p in the deck's reduced dipole units (p^2 = mu0 m^2 / (4 pi F_u d^4)),
    lengths in d; the reduced field h = H 4 pi d^3 / s with s = m / p, so that the field of
@@ -66,7 +69,7 @@ class FixMrInduction : public Fix {
   FixMrInduction(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
     const char *usage = "Illegal fix mr/induction command: expected 'fix ID group mr/induction EVERY TOL "
-                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N]'";
+                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N] [keep yes|no]'";
     if (narg < 10 || (narg - 10) % 2 != 0) error->all(FLERR, usage);
     if (!atom->mu_flag) error->all(FLERR, "Fix mr/induction requires atom attribute mu (dipole)");
     if (!atom->radius_flag) error->all(FLERR, "Fix mr/induction requires atom attribute radius");
@@ -86,6 +89,14 @@ class FixMrInduction : public Fix {
       } else if (strcmp(arg[iarg], "anderson") == 0) {
         anderson = utils::inumeric(FLERR, arg[iarg + 1], false, lmp);
         if (anderson < 0 || anderson > 10) error->all(FLERR, "Fix mr/induction: anderson M must be 0..10");
+      } else if (strcmp(arg[iarg], "keep") == 0) {
+        // keep yes: the moments in the atoms (read from a restart file) are the solution of
+        // this step's schedule; the first setup does not solve them again (a continued run
+        // follows the run it continues: tests/test_continue.py)
+        if (utils::logical(FLERR, arg[iarg + 1], false, lmp)) {
+          solved = 1;
+          last_step = update->ntimestep;
+        }
       } else if (strcmp(arg[iarg], "maxiter") == 0) {
         maxiter = utils::inumeric(FLERR, arg[iarg + 1], false, lmp);
         if (maxiter < 1) error->all(FLERR, "Fix mr/induction: maxiter must be >= 1");

@@ -594,14 +594,46 @@ class FixMrContactHistory : public Fix {
     maxexchange_dynamic = 1;    // the exchange size follows the largest partner count
     maxexchange = 1;
     newton = force->newton_pair;
+    // the partners go into restart files (write_restart) and come back when this fix is
+    // created again with the same ID after read_restart (Modify::add_fix -> unpack_restart):
+    // a continued run keeps its springs (mrlammps continue)
+    restart_peratom = 1;
     grow_arrays(atom->nmax);
     atom->add_callback(Atom::GROW);
+    atom->add_callback(Atom::RESTART);
   }
 
   ~FixMrContactHistory() override
   {
     if (copymode) return;
     atom->delete_callback(id, Atom::GROW);
+    atom->delete_callback(id, Atom::RESTART);
+  }
+
+  // restart: [size] [n] then n x (partner tag, 3 displacements), as pack_exchange after size
+  int pack_restart(int i, double *buf) override
+  {
+    const int m = 1 + pack_exchange(i, &buf[1]);
+    buf[0] = (double) m;
+    return m;
+  }
+
+  void unpack_restart(int nlocal, int nth) override
+  {
+    double **extra = atom->extra;
+    int m = 0;
+    for (int k = 0; k < nth; k++) m += static_cast<int>(extra[nlocal][m]);    // other fixes' values first
+    unpack_exchange(nlocal, &extra[nlocal][m + 1]);
+  }
+
+  int size_restart(int nlocal) override { return 2 + 4 * (int) partners[nlocal].size(); }
+
+  int maxsize_restart() override
+  {
+    int most = 0, most_all = 0;
+    for (int i = 0; i < atom->nlocal; i++) most = MAX(most, (int) partners[i].size());
+    MPI_Allreduce(&most, &most_all, 1, MPI_INT, MPI_MAX, world);
+    return 2 + 4 * most_all;
   }
 
   int setmask() override

@@ -1,0 +1,135 @@
+"""Continuing a run (issue #26 item 1; mrlammps.simulate.continue_run, `mrlammps continue`).
+
+A run of 2T and a run of T continued by T are the same run: sample for sample, to round-off,
+on one rank, with the adaptive step, dipoles every K steps, dump frames, the contact springs
+(pair mr/contact's history in the restart file), and with the normal-force cap and mutual
+induction (fix mr/induction's moments kept from the restart). An interrupted run continued to
+its planned end is the uninterrupted run; samples and frames a killed run wrote after its last
+checkpoint are dropped and written again; what cannot be continued is refused in one line."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from mrlammps.cli.main import main
+from mrlammps.engine.interrupts import StopRequest
+from mrlammps.engine.plugin.build import resolve_plugin
+from mrlammps.deck.build import build_deck
+from mrlammps.scene.load import load_scene
+from mrlammps.simulate import continue_run, run_scene
+
+BASE = ["system.n_particles=60", "system.volume_fraction=0.1", "dipole.cutoff_d=3.0", "run.sample_every_steps=40",
+        "field.H_kA_per_m=171", "friction.mu=1.0"]
+PAPER = ["kinetics.rotation=none", "kinetics.normal_force_cap=10", "kinetics.mindlin_stiffness=capped",
+         "field.mutual_induction=true"]
+INTERVALS = 20  # samples of the first part
+
+
+def scene(extra, intervals: int, frames: int):
+    """The scene ``intervals`` sample intervals long (a whole number: the continuation goes on
+    on the same grid of sample times), with ``frames`` dump frames."""
+    probe = load_scene(None, BASE + extra + ["run.time_s=0.001"])
+    interval = build_deck(probe, resolve_plugin()[0]).sample_interval_s
+    return load_scene(None, BASE + extra + [f"run.time_s={intervals * interval!r}", f"run.dump_frames={frames}"])
+
+
+def frames(path) -> dict[int, np.ndarray]:
+    """Dump frames by step: the atom rows (x y z ... as numbers)."""
+    out = {}
+    for block in path.read_text().split("ITEM: TIME\n")[1:]:
+        lines = block.splitlines()
+        start = next(k for k, line in enumerate(lines) if line.startswith("ITEM: ATOMS")) + 1
+        out[int(lines[2])] = np.array([[float(v) for v in line.split()] for line in lines[start:]])
+    return out
+
+
+def assert_same_series(a: pd.DataFrame, b: pd.DataFrame, rel: float = 1e-9) -> None:
+    assert len(a) == len(b)
+    assert (a["step"].to_numpy() == b["step"].to_numpy()).all()
+    for column in a.columns:
+        x, y = a[column].to_numpy(float), b[column].to_numpy(float)
+        scale = max(float(np.abs(x).max()), 1e-300)
+        assert np.abs(x - y).max() <= rel * scale, (column, float(np.abs(x - y).max() / scale))
+
+
+@pytest.mark.parametrize("extra", [[], PAPER], ids=["default", "paper-cap-induction"])
+def test_a_run_continued_is_the_longer_run_sample_for_sample(tmp_path, extra):
+    whole = run_scene(scene(extra, 2 * INTERVALS, 10), tmp_path / "whole")
+    first = run_scene(scene(extra, INTERVALS, 5), tmp_path / "part")
+    assert whole.ok and first.ok and len(first.timeseries) == INTERVALS + 1
+    end = float(whole.timeseries["time_s"].iloc[-1])
+    continued = continue_run(tmp_path / "part", time_s=end)
+    assert continued.ok
+    assert_same_series(whole.timeseries, continued.timeseries)
+    # the tangential springs carried over: the friction stress right after the restart
+    assert continued.timeseries["tau_plate_tangential_Pa"].abs().iloc[INTERVALS + 1] > 0
+    # the same frames, at the same steps, with the same spheres
+    fw, fc = frames(tmp_path / "whole" / "dump.lammpstrj"), frames(tmp_path / "part" / "dump.lammpstrj")
+    assert sorted(fw) == sorted(fc) and len(fw) == 11
+    last = max(fw)
+    assert np.abs(fw[last] - fc[last]).max() <= 1e-9 * np.abs(fw[last]).max()
+    # the record: the longer scene (its cadence stated), the parts, the statistics of the new window
+    summary = json.loads((tmp_path / "part" / "summary.json").read_text())
+    assert [p["to_time_s"] for p in summary["continued"]] == pytest.approx([end / 2, end], rel=1e-12)
+    assert summary["averaging_window_s"] == pytest.approx([end / 2, end], rel=1e-12)
+    assert summary["steady_state"]["tau_plate_total_Pa"]["mean"] == pytest.approx(
+        whole.summary["steady_state"]["tau_plate_total_Pa"]["mean"], rel=1e-9)
+    rescene = load_scene(tmp_path / "part" / "scene.toml")
+    assert rescene.run.time_s == pytest.approx(end) and rescene.run.sample_every_steps == 40
+
+
+def test_an_interrupted_run_continued_to_its_end_is_the_uninterrupted_run(tmp_path):
+    planned = scene([], INTERVALS, 0)
+    whole = run_scene(planned, tmp_path / "whole")
+    stopped = run_scene(planned, tmp_path / "stopped", stop=StopRequest(requested=True))  # Ctrl-C at once
+    assert stopped.status == "interrupted" and len(stopped.timeseries) == 2
+    continued = continue_run(tmp_path / "stopped", time_s=planned.run.time_s)
+    assert continued.ok
+    assert_same_series(whole.timeseries, continued.timeseries)
+
+
+def test_samples_and_frames_after_the_last_checkpoint_are_written_again(tmp_path):
+    whole = run_scene(scene([], 2 * INTERVALS, 10), tmp_path / "whole")
+    run_scene(scene([], INTERVALS, 5), tmp_path / "part")
+    part = tmp_path / "part"
+    # a run killed after its checkpoint: a sample and a frame the checkpoint does not know
+    series = (part / "timeseries.csv").read_text().splitlines()
+    (part / "timeseries.csv").write_text("\n".join(series + [series[-1].replace(series[-1].split(",")[0], "99999", 1)])
+                                         + "\n")
+    dump = (part / "dump.lammpstrj").read_text()
+    last = "ITEM: TIME\n" + dump.split("ITEM: TIME\n")[-1]
+    step = last.splitlines()[3]
+    (part / "dump.lammpstrj").write_text(dump + last.replace(f"TIMESTEP\n{step}\n", f"TIMESTEP\n{int(step) + 7}\n"))
+    continued = continue_run(part, time_s=float(whole.timeseries["time_s"].iloc[-1]))
+    assert_same_series(whole.timeseries, continued.timeseries)
+    assert sorted(frames(part / "dump.lammpstrj")) == sorted(frames(tmp_path / "whole" / "dump.lammpstrj"))
+
+
+def test_the_command_continues_and_refuses_what_it_cannot_continue(tmp_path, capsys):
+    run = tmp_path / "r"
+    first = run_scene(scene([], INTERVALS, 0), run)
+    t_ms = float(first.timeseries["time_s"].iloc[-1]) * 1e3
+
+    def refused(*argv) -> str:
+        assert main(["continue", *argv, "--quiet"]) == 2
+        err = capsys.readouterr().err
+        assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+        return err
+
+    assert "already" in refused(str(run), "--time", f"{t_ms / 2}ms")
+    assert "with a unit" in refused(str(run), "--time", "5")
+    assert "no such run directory" in refused(str(tmp_path / "nothing"), "--time", "1ms")
+    (tmp_path / "empty").mkdir()
+    assert "holds no checkpoint" in refused(str(tmp_path / "empty"), "--time", "1ms")
+    assert main(["continue", str(run), "--time", f"{2 * t_ms!r}ms", "--quiet"]) == 0
+    summary = json.loads((run / "summary.json").read_text())
+    assert summary["status"] == "completed" and len(summary["continued"]) == 2
+    assert len(pd.read_parquet(run / "timeseries.parquet")) == 2 * INTERVALS + 1
+    # a scene edited since the checkpoint is not the run that stopped there
+    text = (run / "scene.toml").read_text()
+    (run / "scene.toml").write_text(text.replace("mu = 1.0", "mu = 2.0"))
+    assert "not the scene of the checkpoint" in refused(str(run), "--time", f"{4 * t_ms}ms")
