@@ -294,7 +294,7 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
         claim_files(run_dir, [CONTINUED_DECK_FILE])
         atomic_write_text(run_dir / CONTINUED_DECK_FILE, deck.text)
         write_resolved_scene(new_scene, run_dir)
-        bar = RunProgress(deck, progress)
+        bar = RunProgress(deck, progress, first_step=checkpoint.step, first_time_s=checkpoint.time_s)
         started = start_time()
         try:
             outcome = run_deck(deck, run_dir, on_sample=bar, stop=stop, threads=threads, checkpoint=checkpoint,

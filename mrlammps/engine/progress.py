@@ -18,7 +18,10 @@ class RunProgress:
     """tqdm bar in simulated time, with steps/s and ETA, on a terminal; a few plain lines
     when stdout or stderr is not a terminal (a log file); silent when not wanted."""
 
-    def __init__(self, deck: Deck, enabled: bool):
+    def __init__(self, deck: Deck, enabled: bool, first_step: int = 0, first_time_s: float = 0.0):
+        """``first_step``, ``first_time_s``: where a continued run starts (its rate and ETA
+        count from there)."""
+        self.first_step, self.first_time_s = first_step, first_time_s
         self.bar = None
         self.plain = enabled and not (sys.stderr.isatty() and sys.stdout.isatty())
         self.deck, self.started, self.next_line = deck, time.perf_counter(), 1
@@ -30,7 +33,9 @@ class RunProgress:
                 dynamic_ncols=True, smoothing=0.1, mininterval=0.5 if sys.stderr.isatty() else 10.0,
                 bar_format="{l_bar}{bar}| {n:.3g}/{total:.3g} ms simulated [{elapsed}<{remaining}{postfix}]",
             )
-        self.last = 0.0
+        self.last = first_time_s * 1e3
+        if self.bar is not None and first_time_s:
+            self.bar.update(self.last)
 
     def __call__(self, row: dict[str, float], steps: int) -> None:
         if self.plain:
@@ -53,8 +58,9 @@ class RunProgress:
             return
         self.next_line = int(now * PLAIN_PROGRESS_LINES / total * (1 + 1e-9)) + 1
         wall = time.perf_counter() - self.started
-        rate = steps / wall if wall > 0 else float("nan")
-        eta = wall * (total - now) / now if now > 0 else float("nan")
+        rate = (steps - self.first_step) / wall if wall > 0 else float("nan")
+        done = now - self.first_time_s
+        eta = wall * (total - now) / done if done > 0 else float("nan")
         print(f"{self.deck.scene.name}: {min(100, int(100 * now / total + 1e-9)):3d}% t = {now * 1e3:.4g} of "
               f"{total * 1e3:.4g} ms, step {steps}, tau_plate = {row['tau_plate_total_Pa']:.3g} Pa, "
               f"{rate:.0f} steps/s, ETA {format_duration(max(0.0, eta))}", file=sys.stderr, flush=True)

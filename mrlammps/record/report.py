@@ -34,7 +34,9 @@ def report(result: _RunOutcome) -> str:
                          + extra)
     prov = s["provenance"]
     lines.append(
-        f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), "
+        (f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), " if not s.get("continued")
+         else f"{prov['steps']} steps, the last {prov['steps'] - s['continued'][-1]['from_step']} continued in "
+              f"{prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s; {len(s['continued'])} parts), ")
         + (f"dt adapted {s['timestep']['dt_min_s']:.3g}-{s['timestep']['dt_max_s']:.3g} s (first {s['timestep']['dt_s']:.3g} s, "
            f"{s['timestep']['limited_by']})" if s["timestep"].get("policy") == "adaptive" and "dt_min_s" in s["timestep"]
            else f"dt = {s['timestep']['dt_s']:.3g} s ({s['timestep']['limited_by']})")
