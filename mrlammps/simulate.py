@@ -208,16 +208,21 @@ def _warn_above_bound(deck: Deck) -> None:
 CONTINUED_DECK_FILE = "in.continued.lammps"  # the deck of the last continuation (reads its checkpoint)
 
 
-def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average_from_s: float | None) -> Scene:
+def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average_from_s: float | None,
+                    plugin_path: str | None = None) -> Scene:
     """``scene`` run on to ``time_s`` (the averaging window from ``average_from_s``, else the
-    scene's own rule), stating the sample cadence that ran (``run.sample_every_steps``), so
-    that the scene run from the start would give the same samples."""
+    scene's own rule). Where the longer scene would choose another sample cadence than the one
+    that ran, it states that one (``run.sample_every_steps``), so that the scene run from the
+    start gives the same samples; a run continued to its own end (an interrupted one) keeps
+    its scene as it was."""
     data = scene.resolved()
     data["run"]["time_s"] = time_s
-    data["run"]["sample_every_steps"] = checkpoint.sample_every
     if average_from_s is not None:
         data["run"]["average_from_s"] = average_from_s
     new = scene_from_dict(data, "the continued scene")
+    if build_deck(new, plugin_path).sample_every != checkpoint.sample_every:
+        data["run"]["sample_every_steps"] = checkpoint.sample_every
+        new = scene_from_dict(data, "the continued scene")
     if not new.average_from < time_s:
         raise SceneError([f"run.average_from_s = {new.average_from:g} s: the averaging window must start before "
                           f"the new end {time_s:g} s"], "the continued scene")
@@ -277,8 +282,8 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
         previous = RunRecord.load(run_dir).summary if RunRecord.exists(run_dir) else {}
         scene = RunRecord(run_dir, {}).scene
         check_continuable(run_dir, scene, checkpoint, time_s)
-        new_scene = continued_scene(scene, checkpoint, time_s, average_from_s)
         plugin_path, plugin_note = _plugin(True)
+        new_scene = continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)
         resume = ResumePoint(restart_file=checkpoint.restart_file, step=checkpoint.step,
                              sample_every=checkpoint.sample_every, dump_every_samples=checkpoint.dump_every_samples)
         try:

@@ -21,6 +21,7 @@ from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.deck.build import build_deck
 from mrlammps.scene.load import load_scene
 from mrlammps.simulate import continue_run, run_scene
+from mrlammps.studies.sweep import execute_run
 
 BASE = ["system.n_particles=60", "system.volume_fraction=0.1", "dipole.cutoff_d=3.0", "run.sample_every_steps=40",
         "field.H_kA_per_m=171", "friction.mu=1.0"]
@@ -133,3 +134,15 @@ def test_the_command_continues_and_refuses_what_it_cannot_continue(tmp_path, cap
     text = (run / "scene.toml").read_text()
     (run / "scene.toml").write_text(text.replace("mu = 1.0", "mu = 2.0"))
     assert "not the scene of the checkpoint" in refused(str(run), "--time", f"{4 * t_ms}ms")
+
+
+def test_a_resumed_sweep_continues_its_interrupted_runs_instead_of_starting_them_again(tmp_path):
+    planned = scene([], INTERVALS, 0)
+    whole = run_scene(planned, tmp_path / "whole")
+    run_scene(planned, tmp_path / "key", stop=StopRequest(requested=True))  # a session ended here
+    outcome = execute_run(planned.resolved(), str(tmp_path / "key"))
+    assert outcome["status"] == "completed" and outcome.get("continued") is True
+    summary = json.loads((tmp_path / "key" / "summary.json").read_text())
+    assert len(summary["continued"]) == 2 and summary["continued"][0]["status"] == "interrupted"
+    assert summary["scene_hash"] == whole.summary["scene_hash"]  # the same scene: its key still holds
+    assert_same_series(whole.timeseries, pd.read_parquet(tmp_path / "key" / "timeseries.parquet"))

@@ -58,10 +58,11 @@ from mrlammps.engine.parallel import (
     run_on_ranks,
 )
 from mrlammps.engine.plugin.build import resolve_plugin
+from mrlammps.record.checkpoint import Checkpoint, CheckpointError, continuation_identity
 from mrlammps.record.run_record import RunRecord
 from mrlammps.record.rundir import RUN_LOCK, clear_run_dir, holds_run, run_dir_lock
-from mrlammps.scene.load import scene_from_dict
-from mrlammps.simulate import prepare, run_scene
+from mrlammps.scene.load import SceneError, scene_from_dict
+from mrlammps.simulate import continue_run, prepare, run_scene
 from mrlammps.studies.manifest import RUNS, keep_matrix_file, manifest_for, read_manifest, write_manifest
 from mrlammps.studies.matrix import Matrix, MatrixError, RunSpec, expand, load_matrix
 from mrlammps.studies.optima import write_optima
@@ -135,6 +136,9 @@ def _execute(scene_data: dict[str, Any], run_dir_p: Path, retry_failed: bool, ra
         status = run_status(run_dir_p)
         if status == "completed" or (status == "failed" and not retry_failed):
             return {"status": status, "reused": True}
+        resumed = _continue_where_it_stopped(scene_data, run_dir_p, status, ranks, stop, threads)
+        if resumed is not None:
+            return resumed
         for child in run_dir_p.iterdir():  # leftovers of a run that died: start clean
             if child.name != RUN_LOCK:
                 shutil.rmtree(child) if child.is_dir() else child.unlink()
@@ -155,6 +159,27 @@ def _execute(scene_data: dict[str, Any], run_dir_p: Path, retry_failed: bool, ra
                                       "wall_s": time.perf_counter() - started}}
             RunRecord(run_dir_p, summary).save()
             return {"status": "failed", "reused": False, "error": summary["error"]}
+
+
+def _continue_where_it_stopped(scene_data: dict[str, Any], run_dir: Path, status: str | None, ranks: int,
+                               stop: StopRequest | None, threads: int) -> dict[str, Any] | None:
+    """A run that was interrupted (Ctrl-C, a session's end) or killed is continued from its
+    last checkpoint to its planned end (simulate.continue_run: the same samples as a run
+    without the stop), instead of starting again; None where it cannot be (no checkpoint,
+    another scene, several ranks, a failed run): the run starts anew."""
+    if status not in (None, "interrupted") or ranks > 1:
+        return None
+    try:
+        scene = scene_from_dict(scene_data)
+        point = Checkpoint.load(run_dir)
+        if point.scene_hash != continuation_identity(scene) or not point.time_s < scene.run.time_s:
+            return None
+        result = continue_run(run_dir, time_s=scene.run.time_s, stop=stop, threads=threads)
+    except (CheckpointError, SceneError, DeckError):
+        return None
+    if result.status == "interrupted" and stop is None:  # a local worker: start nothing more
+        mark_worker_interrupted()
+    return {"status": result.status, "reused": False, "continued": True, "error": result.summary.get("error")}
 
 
 def _run_under_mpirun(scene, run_dir: Path, ranks: int, stop: StopRequest | None = None,
