@@ -166,9 +166,11 @@ def _continue_where_it_stopped(scene_data: dict[str, Any], run_dir: Path, status
     """A run that was interrupted (Ctrl-C, a session's end) or killed is continued from its
     last checkpoint to its planned end (simulate.continue_run: the same samples as a run
     without the stop), instead of starting again; None where it cannot be (no checkpoint,
-    another scene, several ranks, a failed run): the run starts anew."""
-    if status not in (None, "interrupted") or ranks > 1:
+    another scene, a failed run): the run starts anew. A run of several MPI ranks continues on
+    one, with as many OpenMP threads more (its restart file does not depend on the ranks)."""
+    if status not in (None, "interrupted"):
         return None
+    threads *= max(1, ranks)
     try:
         scene = scene_from_dict(scene_data)
         point = Checkpoint.load(run_dir)
