@@ -125,3 +125,15 @@ def test_a_factor_a_chunk_leaves_at_its_default_is_read_from_its_runs(tmp_path, 
     out = screen.with_run_conditions(table, tmp_path)
     assert out.loc[0, "kinetics.mindlin_stiffness"] == "uncapped"
     assert out.loc[0, "kinetics.normal_force_cap"] is None  # no cap: absent from the scene
+
+
+def test_a_flat_curve_is_called_flat_only_by_the_equivalence_test():
+    # 1000 +- 1 at every mu: every change within +-5 % with room: equivalent
+    flat = screen.screen_rows(runs(lambda mu: 1000.0)).iloc[0]
+    assert flat["flat_within_5pct"] == "equivalent"
+    # +-40 scatter on 2 seeds: the 90 % intervals reach past 5 %: undecided, not "flat"
+    noisy = screen.screen_rows(runs(lambda mu: 1000.0, scatter=(-40.0, 40.0))).iloc[0]
+    assert noisy["flat_within_5pct"] == "undecided"
+    # a rise of 10x: different
+    rising = screen.screen_rows(runs(lambda mu: 100 * mu)).iloc[0]
+    assert rising["flat_within_5pct"] == "different"

@@ -15,6 +15,9 @@ Per combination, over friction coefficients mu (seeds are replicates; every erro
 between-seed standard error, 2 seeds unless the row says otherwise):
 - ``optimum``: whether the curve of the plate stress has an interior maximum above both ends of
   the grid by more than twice the error of each difference (sqrt(se_max^2 + se_end^2));
+- ``flat_within_5pct``: whether the curve is flat, by the equivalence test of every mu against
+  the lowest (TOST, margin +-5 %, 90 % intervals: "equivalent", "different" or "undecided"),
+  with the widest interval of a change (``flat_widest_90ci``), in each component;
 - its size (the maximum over the larger end, relative) and position (the vertex of the parabola
   through the largest mean and its neighbours, with its bootstrap interval over seeds:
   ``mrlammps.studies.verdicts.locate_optimum``), the same for tau_xz and eq. 13 (``tau_paper``);
@@ -42,7 +45,7 @@ import pandas as pd  # noqa: E402
 from mrlammps.record.run_record import RunRecord  # noqa: E402
 from mrlammps.studies.manifest import RUNS  # noqa: E402
 from mrlammps.studies.table import collect  # noqa: E402
-from mrlammps.studies.verdicts import locate_optimum  # noqa: E402
+from mrlammps.studies.verdicts import equivalence_to_reference, locate_optimum  # noqa: E402
 
 MU = "friction.mu"
 SEED = "system.seed"
@@ -51,6 +54,10 @@ COMPONENTS = {"plate": "tau_plate_total_Pa", "xz": "tau_xz_total_Pa", "paper": "
 CONDITIONS_FIELDS = ("system.n_particles", "field.H_kA_per_m", "shear.rate_per_s", "system.volume_fraction",
                      "field.magnetization", "run.time_s")
 TWO_SIGMA = 2.0
+# "Flat": every mu within this relative margin of the lowest mu, by two one-sided tests at
+# 5 % each (90 % Fieller intervals, mrlammps.studies.verdicts.equivalence_to_reference): the
+# screen's stated margin, as claim 1's ("no dependence on mu") in results/claims.csv.
+FLAT_MARGIN = 0.05
 
 
 def combination_label(row) -> str:
@@ -85,9 +92,14 @@ def interior_maximum(groups: dict[float, np.ndarray]) -> dict:
         x, lo, hi, p_in = loc.x, loc.lower, loc.upper, loc.p_interior
     except ValueError:
         x = lo = hi = p_in = math.nan
+    flat = equivalence_to_reference({m: groups[m] for m in mus}, mus[0], FLAT_MARGIN)
+    widest = max((c for c in flat.changes.values()), key=lambda c: max(abs(c.lower), abs(c.upper)))
     return {"optimum": bool(found), "best_mu": best, "size": mb / max(ml, mr) - 1,
             "gap_sigma": min(gaps), "x": x, "x_lo": lo, "x_hi": hi, "p_interior": p_in,
-            "rise_from_lowest": mb / ml - 1}
+            "rise_from_lowest": mb / ml - 1,
+            # no dependence on mu: "equivalent" (every mu within the margin), "different"
+            # (one outside it), "undecided"; with the widest 90 % interval of a change
+            "flat_within_5pct": flat.verdict, "flat_widest_90ci": f"[{widest.lower:+.3f}, {widest.upper:+.3f}]"}
 
 
 def single_run_maximum(g: pd.DataFrame) -> str:
