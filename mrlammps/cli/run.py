@@ -27,8 +27,10 @@ from mrlammps.engine.parallel import (
     under_mpi_launcher,
 )
 from mrlammps.engine.plugin.build import rebuild_hint, resolve_plugin
+from mrlammps.record.checkpoint import Checkpoint
 from mrlammps.record.files import DECK_FILE, PLUGIN_COPY
 from mrlammps.record.report import report
+from mrlammps.record.run_record import RunRecord
 from mrlammps.record.rundir import clear_run_dir, run_dir_lock
 from mrlammps.scene.load import SceneError
 from mrlammps.simulate import continue_run, prepare, run_scene
@@ -154,7 +156,14 @@ def cmd_continue(args) -> int:
             raise UsageError(f"{run_dir}: no such run directory")
         time_s = parse_time_s(args.time)
         average_from_s = parse_time_s(args.average_from) if args.average_from else None
-        threads = 1 if args.threads == "auto" else _whole(args.threads, "--threads", "OpenMP threads")
+        Checkpoint.load(run_dir)  # no checkpoint: one line, before anything else
+        if args.threads == "auto":  # as `run` chooses them for one rank
+            deck = build_deck(RunRecord(run_dir, {}).scene, resolve_plugin()[0])
+            threads, why = threads_that_pay(deck, available_cores())
+            if not args.quiet:
+                print(f"continuing on one rank, {why}", file=sys.stderr)
+        else:
+            threads = _whole(args.threads, "--threads", "OpenMP threads")
         result = continue_run(run_dir, time_s=time_s, average_from_s=average_from_s, progress=not args.quiet,
                               threads=threads, stop=stop)
         if stop.requested:
@@ -193,8 +202,10 @@ def add_scene_commands(sub) -> None:
     p.add_argument("--average-from", help="start of the new averaging window (default: the scene's rule, "
                                           "half of the new time unless run.average_from_s is set)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
-    p.add_argument("--threads", default="1", metavar="N",
-                   help="OpenMP threads (default 1; the trajectory is that of one thread to round-off)")
+    p.add_argument("--threads", default="auto", metavar="N|auto",
+                   help="OpenMP threads; auto (default): as `run` chooses them for one rank (OMP_NUM_THREADS if "
+                        "set, else the cores, at least 250 spheres each); the trajectory is that of one thread "
+                        "to round-off")
     p.set_defaults(func=cmd_continue)
 
     p = sub.add_parser("render", help="write the LAMMPS deck and its files, runnable with plain lmp",
