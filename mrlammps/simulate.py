@@ -217,6 +217,13 @@ def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average
     its scene as it was."""
     data = scene.resolved()
     data["run"]["time_s"] = time_s
+    if scene.shear.oscillatory and scene.shear.periods is not None:  # its length is a number of periods
+        periods = time_s / scene.shear.period_s
+        if abs(periods - round(periods)) > 1e-6 * periods:
+            raise SceneError([f"--time {time_s * 1e3:g} ms: an oscillatory run continues to a whole number of "
+                              f"periods ({scene.shear.period_s * 1e3:g} ms each), e.g. "
+                              f"{math.ceil(periods) * scene.shear.period_s * 1e3:g} ms"], "the continued scene")
+        data["shear"]["periods"] = round(periods)
     if average_from_s is not None:
         data["run"]["average_from_s"] = average_from_s
     new = scene_from_dict(data, "the continued scene")
@@ -238,8 +245,6 @@ def check_continuable(run_dir: Path, scene: Scene, checkpoint: Checkpoint, time_
     if continuation_identity(scene) != checkpoint.scene_hash:
         raise CheckpointError(f"{run_dir}: scene.toml is not the scene of the checkpoint (changed since?): a run "
                               "continues only with the scene it ran")
-    if scene.shear.oscillatory:
-        raise CheckpointError("continuing an oscillatory run is not supported yet: run it anew with the longer time")
     if not time_s > checkpoint.time_s * (1 + 1e-12):
         raise CheckpointError(f"--time {time_s * 1e3:g} ms: the run's checkpoint is at {checkpoint.time_s * 1e3:.6g} ms "
                               "already; give a later end")

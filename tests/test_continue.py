@@ -146,3 +146,21 @@ def test_a_resumed_sweep_continues_its_interrupted_runs_instead_of_starting_them
     assert len(summary["continued"]) == 2 and summary["continued"][0]["status"] == "interrupted"
     assert summary["scene_hash"] == whole.summary["scene_hash"]  # the same scene: its key still holds
     assert_same_series(whole.timeseries, pd.read_parquet(tmp_path / "key" / "timeseries.parquet"))
+
+
+def test_an_oscillatory_run_continues_by_whole_periods(tmp_path, capsys):
+    osc = ['shear.mode="oscillatory"', "shear.strain_amplitude=0.2", "shear.frequency_Hz=200", "run.dump_frames=0"]
+    base = [b for b in BASE if not b.startswith("run.sample_every_steps")]
+    whole = run_scene(load_scene(None, base + osc + ["shear.periods=4"]), tmp_path / "whole")
+    part = run_scene(load_scene(None, base + osc + ["shear.periods=2"]), tmp_path / "part")
+    assert whole.ok and part.ok
+    continued = continue_run(tmp_path / "part", time_s=4 / 200)
+    assert continued.ok
+    # the restart adds nothing: the first samples after it agree as the two runs did before it
+    # (1e-11 here); over two more periods the oscillating flow grows that round-off to ~1e-9
+    n = len(part.timeseries)
+    assert_same_series(whole.timeseries.iloc[: n + 3], continued.timeseries.iloc[: n + 3], rel=1e-10)
+    assert_same_series(whole.timeseries, continued.timeseries, rel=1e-7)
+    assert load_scene(tmp_path / "part" / "scene.toml").shear.periods == 4
+    assert main(["continue", str(tmp_path / "part"), "--time", "27ms", "--quiet", "--threads", "1"]) == 2
+    assert "whole number of periods" in capsys.readouterr().err
