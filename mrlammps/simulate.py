@@ -31,6 +31,7 @@ from typing import Any
 
 import pandas as pd
 
+from mrlammps import PHYSICS_VERSION
 from mrlammps.deck.build import (
     MIN_WINDOW_SAMPLES,
     Deck,
@@ -42,7 +43,7 @@ from mrlammps.deck.build import (
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.parallel import check_parallel, mpi_world
-from mrlammps.engine.plugin.build import resolve_plugin
+from mrlammps.engine.plugin.build import resolve_plugin, sources_sha256
 from mrlammps.engine.progress import RunProgress
 from mrlammps.engine.run import run_deck
 from mrlammps.engine.summary import run_summary, start_time
@@ -245,6 +246,12 @@ def check_continuable(run_dir: Path, scene: Scene, checkpoint: Checkpoint, time_
     if continuation_identity(scene) != checkpoint.scene_hash:
         raise CheckpointError(f"{run_dir}: scene.toml is not the scene of the checkpoint (changed since?): a run "
                               "continues only with the scene it ran")
+    if checkpoint.physics_version != PHYSICS_VERSION:
+        raise CheckpointError(f"{run_dir}: the checkpoint is of physics version {checkpoint.physics_version}, this "
+                              f"package computes version {PHYSICS_VERSION}: run the scene anew")
+    if checkpoint.plugin_sources_sha256 not in (None, sources_sha256()):
+        raise CheckpointError(f"{run_dir}: the checkpoint was written by another build of the package plugin, whose "
+                              "styles keep their state in the restart file in their own way: run the scene anew")
     if not time_s > checkpoint.time_s * (1 + 1e-12):
         raise CheckpointError(f"--time {time_s * 1e3:g} ms: the run's checkpoint is at {checkpoint.time_s * 1e3:.6g} ms "
                               "already; give a later end")

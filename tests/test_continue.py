@@ -130,6 +130,13 @@ def test_the_command_continues_and_refuses_what_it_cannot_continue(tmp_path, cap
     summary = json.loads((run / "summary.json").read_text())
     assert summary["status"] == "completed" and len(summary["continued"]) == 2
     assert len(pd.read_parquet(run / "timeseries.parquet")) == 2 * INTERVALS + 1
+    # a checkpoint of another plugin build or physics version: its restart data are not this one's
+    point = json.loads((run / "checkpoint.json").read_text())
+    (run / "checkpoint.json").write_text(json.dumps({**point, "plugin_sources_sha256": "0" * 64}))
+    assert "another build of the package plugin" in refused(str(run), "--time", f"{4 * t_ms}ms")
+    (run / "checkpoint.json").write_text(json.dumps({**point, "physics_version": -1}))
+    assert "physics version -1" in refused(str(run), "--time", f"{4 * t_ms}ms")
+    (run / "checkpoint.json").write_text(json.dumps(point))
     # a scene edited since the checkpoint is not the run that stopped there
     text = (run / "scene.toml").read_text()
     (run / "scene.toml").write_text(text.replace("mu = 1.0", "mu = 2.0"))

@@ -24,10 +24,15 @@ from mrlammps.engine.induction import make_induction
 from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.lammps_loader import lammps_module, new_instance
 from mrlammps.engine.parallel import ParallelUnsupported, check_parallel, mpi_world
+from mrlammps.engine.plugin.build import sources_sha256
 from mrlammps.engine.sampler import Sampler, timeseries_columns
 from mrlammps.engine.stepping import TimeStepper
 from mrlammps.model.induction import InductionNotConverged
-from mrlammps.record.checkpoint import Checkpoint, CheckpointError, continuation_identity
+from mrlammps.record.checkpoint import (
+    Checkpoint,
+    CheckpointError,
+    continuation_identity,
+)
 from mrlammps.record.files import (
     CHECKPOINT_FILE,
     DUMP_FILE,
@@ -245,6 +250,7 @@ def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: in
                        sample_every=deck.sample_every, dump_every_samples=deck.dump_every_samples,
                        stepper=stepper.state(), scene_hash=continuation_identity(deck.scene),
                        lammps_version=int(lmp.version()), mrlammps=__version__, physics_version=PHYSICS_VERSION,
+                       plugin_sources_sha256=sources_sha256() if deck.plugin_path else None,
                        segments=state.segments).save(run_dir)
     except Exception as exc:  # noqa: BLE001 - LAMMPS's write error, or the JSON's OSError
         state.checkpoint_written = {"error": f"no checkpoint at step {state.steps_done}: {exc}"}

@@ -50,6 +50,7 @@ class Checkpoint:
     lammps_version: int | None
     mrlammps: str
     physics_version: int | str | None = None
+    plugin_sources_sha256: str | None = None  # the plugin whose styles wrote their state in the restart file
     format: int = CHECKPOINT_FORMAT
     segments: list[dict[str, Any]] = field(default_factory=list)  # earlier parts of a continued run
 
