@@ -34,7 +34,7 @@
 
    Global vector of 7: iterations of the last refresh, its last relative change, number of
    refreshes, iterations in all, field values beyond the table (clamped), wall seconds in
-   all refreshes, of which building the neighbour list, and the mean relative change of the
+   all refreshes, of which building the neighbour list and the pairs' geometry, and the mean relative change of the
    first iteration of the refreshes after the first (how far the moments drift between two). Registered by mrlammps::register_induction(). */
 
 #include "mrlammps_plugin.h"
@@ -191,6 +191,8 @@ class FixMrInduction : public Fix {
   int every = 10, maxiter = 2000;
   int anderson = 5;    // depth of the Anderson acceleration (0: solve_moments' plain iteration)
   std::vector<double> xprev, fprev;
+  std::vector<int> pair_start, pair_j;    // this refresh's pairs within the cut-off (pair_geometry)
+  std::vector<double> pair_g;             // their unit vectors and 1/r^3, 4 per pair
   std::vector<std::vector<double>> dxs, dfs;
   double tol = 1e-8, cutoff = 4.0, inner = 0.0, h0[3] = {0, 0, 0}, pscale = 0.0;
   std::vector<double> table, slope;
@@ -259,23 +261,22 @@ class FixMrInduction : public Fix {
         (-2 * t3 + 3 * t2) * table[k + 1] + (t3 - t2) * step * slope[k + 1];
   }
 
-  // h_i = h0 + sum_j T_ij p_j for every owned atom (ghost moments current), over the half
-  // list: T is symmetric, so each pair adds to both atoms; with newton on the ghosts' shares
-  // are summed onto their owners by a reverse communication
-  void local_fields()
+  /* The pairs of one refresh, once: the positions do not change while the moments are
+     iterated, so each pair within the cut-off keeps its partner, unit vector and 1/r^3
+     (with inner F applied) for every iteration of the refresh. Computed with the same
+     operations in the same order as before, so the fields are the same to the bit; an
+     iteration is then multiply-adds over this table only (no square root, division or
+     cut-off test per pair and iteration). */
+  void pair_geometry()
   {
     double **x = atom->x;
-    double **mu = atom->mu;
     const double *radius = atom->radius;
-    const int nlocal = atom->nlocal;
-    const int nall = nlocal + atom->nghost;
-    const int newton_pair = force->newton_pair;
     const double cutsq = cutoff * cutoff;
-    for (int i = 0; i < nall; i++) field[i][0] = field[i][1] = field[i][2] = 0.0;
+    pair_start.assign(list->inum + 1, 0);
+    pair_j.clear();
+    pair_g.clear();
     for (int ii = 0; ii < list->inum; ii++) {
       const int i = list->ilist[ii];
-      const double pix = mu[i][0], piy = mu[i][1], piz = mu[i][2];
-      double hx = 0.0, hy = 0.0, hz = 0.0;
       const int *jlist = list->firstneigh[i];
       const int jnum = list->numneigh[i];
       for (int jj = 0; jj < jnum; jj++) {
@@ -290,7 +291,32 @@ class FixMrInduction : public Fix {
           const double rmin = inner * (radius[i] + radius[j]);
           if (r < rmin) rm = rmin;
         }
-        const double r3inv = 1.0 / (rm * rm * rm);
+        pair_j.push_back(j);
+        pair_g.insert(pair_g.end(), {nx, ny, nz, 1.0 / (rm * rm * rm)});
+      }
+      pair_start[ii + 1] = (int) pair_j.size();
+    }
+  }
+
+  // h_i = h0 + sum_j T_ij p_j for every owned atom (ghost moments current), over the half
+  // list's pairs within the cut-off (pair_geometry): T is symmetric, so each pair adds to
+  // both atoms; with newton on the ghosts' shares are summed onto their owners by a reverse
+  // communication
+  void local_fields()
+  {
+    double **mu = atom->mu;
+    const int nlocal = atom->nlocal;
+    const int nall = nlocal + atom->nghost;
+    const int newton_pair = force->newton_pair;
+    for (int i = 0; i < nall; i++) field[i][0] = field[i][1] = field[i][2] = 0.0;
+    for (int ii = 0; ii < list->inum; ii++) {
+      const int i = list->ilist[ii];
+      const double pix = mu[i][0], piy = mu[i][1], piz = mu[i][2];
+      double hx = 0.0, hy = 0.0, hz = 0.0;
+      for (int q = pair_start[ii]; q < pair_start[ii + 1]; q++) {
+        const int j = pair_j[q];
+        const double *g = &pair_g[4 * (size_t) q];
+        const double nx = g[0], ny = g[1], nz = g[2], r3inv = g[3];
         const double pjn = mu[j][0] * nx + mu[j][1] * ny + mu[j][2] * nz;
         hx += (3.0 * pjn * nx - mu[j][0]) * r3inv;
         hy += (3.0 * pjn * ny - mu[j][1]) * r3inv;
@@ -466,6 +492,7 @@ class FixMrInduction : public Fix {
     }
     const double tl = MPI_Wtime();
     neighbor->build_one(list);
+    pair_geometry();
     wall_list += MPI_Wtime() - tl;
     double **mu = atom->mu;
     clamped = 0;
