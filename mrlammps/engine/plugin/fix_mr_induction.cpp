@@ -38,6 +38,7 @@
    first iteration of the refreshes after the first (how far the moments drift between two). Registered by mrlammps::register_induction(). */
 
 #include "mrlammps_plugin.h"
+#include "mr_threads.h"
 #include "atom.h"
 #include "comm.h"
 #include "error.h"
@@ -193,6 +194,8 @@ class FixMrInduction : public Fix {
   std::vector<double> xprev, fprev;
   std::vector<int> pair_start, pair_j;    // this refresh's pairs within the cut-off (pair_geometry)
   std::vector<double> pair_g;             // their unit vectors and 1/r^3, 4 per pair
+  std::vector<int> ranges;                // the threads' ranges of the i-loop
+  mrlammps::ThreadBuffers buffers[1];     // threads 1..T-1: their shares of the fields
   std::vector<std::vector<double>> dxs, dfs;
   double tol = 1e-8, cutoff = 4.0, inner = 0.0, h0[3] = {0, 0, 0}, pscale = 0.0;
   std::vector<double> table, slope;
@@ -301,37 +304,46 @@ class FixMrInduction : public Fix {
   // h_i = h0 + sum_j T_ij p_j for every owned atom (ghost moments current), over the half
   // list's pairs within the cut-off (pair_geometry): T is symmetric, so each pair adds to
   // both atoms; with newton on the ghosts' shares are summed onto their owners by a reverse
-  // communication
+  // communication. On comm->nthreads OpenMP threads (mr_threads.h: private buffers added in
+  // thread order; one thread is the serial loop, to the bit).
   void local_fields()
   {
     double **mu = atom->mu;
     const int nlocal = atom->nlocal;
     const int nall = nlocal + atom->nghost;
     const int newton_pair = force->newton_pair;
+    const int *ilist = list->ilist;
     for (int i = 0; i < nall; i++) field[i][0] = field[i][1] = field[i][2] = 0.0;
-    for (int ii = 0; ii < list->inum; ii++) {
-      const int i = list->ilist[ii];
-      const double pix = mu[i][0], piy = mu[i][1], piz = mu[i][2];
-      double hx = 0.0, hy = 0.0, hz = 0.0;
-      for (int q = pair_start[ii]; q < pair_start[ii + 1]; q++) {
-        const int j = pair_j[q];
-        const double *g = &pair_g[4 * (size_t) q];
-        const double nx = g[0], ny = g[1], nz = g[2], r3inv = g[3];
-        const double pjn = mu[j][0] * nx + mu[j][1] * ny + mu[j][2] * nz;
-        hx += (3.0 * pjn * nx - mu[j][0]) * r3inv;
-        hy += (3.0 * pjn * ny - mu[j][1]) * r3inv;
-        hz += (3.0 * pjn * nz - mu[j][2]) * r3inv;
-        if (newton_pair || j < nlocal) {
-          const double pin = pix * nx + piy * ny + piz * nz;
-          field[j][0] += (3.0 * pin * nx - pix) * r3inv;
-          field[j][1] += (3.0 * pin * ny - piy) * r3inv;
-          field[j][2] += (3.0 * pin * nz - piz) * r3inv;
+    const int nthreads = mrlammps::pair_thread_count(comm->nthreads, list->inum, 0);
+    mrlammps::balanced_ranges(ilist, list->numneigh, list->inum, nthreads, ranges);
+    double **const dest[1] = {field};
+    mrlammps::threaded_pair_loop<1>(nthreads, ranges, nall, dest, buffers,
+                                    [&](int, int iifrom, int iito, double **rows[1]) {
+      double **h = rows[0];
+      for (int ii = iifrom; ii < iito; ii++) {
+        const int i = ilist[ii];
+        const double pix = mu[i][0], piy = mu[i][1], piz = mu[i][2];
+        double hx = 0.0, hy = 0.0, hz = 0.0;
+        for (int q = pair_start[ii]; q < pair_start[ii + 1]; q++) {
+          const int j = pair_j[q];
+          const double *g = &pair_g[4 * (size_t) q];
+          const double nx = g[0], ny = g[1], nz = g[2], r3inv = g[3];
+          const double pjn = mu[j][0] * nx + mu[j][1] * ny + mu[j][2] * nz;
+          hx += (3.0 * pjn * nx - mu[j][0]) * r3inv;
+          hy += (3.0 * pjn * ny - mu[j][1]) * r3inv;
+          hz += (3.0 * pjn * nz - mu[j][2]) * r3inv;
+          if (newton_pair || j < nlocal) {
+            const double pin = pix * nx + piy * ny + piz * nz;
+            h[j][0] += (3.0 * pin * nx - pix) * r3inv;
+            h[j][1] += (3.0 * pin * ny - piy) * r3inv;
+            h[j][2] += (3.0 * pin * nz - piz) * r3inv;
+          }
         }
+        h[i][0] += hx;
+        h[i][1] += hy;
+        h[i][2] += hz;
       }
-      field[i][0] += hx;
-      field[i][1] += hy;
-      field[i][2] += hz;
-    }
+    });
     if (newton_pair) comm->reverse_comm(this);
     for (int ii = 0; ii < list->inum; ii++) {
       const int i = list->ilist[ii];
