@@ -294,7 +294,8 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
         previous = RunRecord.load(run_dir).summary if RunRecord.exists(run_dir) else {}
         scene = RunRecord(run_dir, {}).scene
         check_continuable(run_dir, scene, checkpoint, time_s)
-        plugin_path, plugin_note = _plugin(True)
+        # the route that ran: the package plugin, or plain LAMMPS (no plugin state in the checkpoint)
+        plugin_path, plugin_note = _plugin(checkpoint.plugin_sources_sha256 is not None)
         new_scene = continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)
         resume = ResumePoint(restart_file=checkpoint.restart_file, step=checkpoint.step,
                              sample_every=checkpoint.sample_every, dump_every_samples=checkpoint.dump_every_samples)

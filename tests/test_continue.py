@@ -171,3 +171,26 @@ def test_an_oscillatory_run_continues_by_whole_periods(tmp_path, capsys):
     assert load_scene(tmp_path / "part" / "scene.toml").shear.periods == 4
     assert main(["continue", str(tmp_path / "part"), "--time", "27ms", "--quiet", "--threads", "1"]) == 2
     assert "whole number of periods" in capsys.readouterr().err
+
+
+def test_a_plain_lammps_run_with_a_fixed_step_continues_on_its_route(tmp_path):
+    # no plugin: fix move, granular's own contact history, the fixed a-priori step, frames
+    # every few samples (a new LAMMPS writes a frame at the setup of a dump step: not twice)
+    plain = ["system.n_particles=150", "dipole.style='sf'", "field.multibody_correction=false",
+             "kinetics.rotation='none'", "run.sample_every_steps=40"]
+    probe = build_deck(load_scene(None, plain + ["run.time_s=0.001"]), None)
+    interval = probe.sample_interval_s
+    whole = run_scene(load_scene(None, plain + [f"run.time_s={40 * interval!r}", "run.dump_frames=10"]),
+                      tmp_path / "whole", plugin_path=False)
+    run_scene(load_scene(None, plain + [f"run.time_s={20 * interval!r}", "run.dump_frames=5"]),
+              tmp_path / "part", plugin_path=False)
+    continued = continue_run(tmp_path / "part", time_s=40 * interval)
+    assert continued.ok and continued.summary["provenance"]["integrator"] == "fix-move"
+    # the same run up to the checkpoint and just after it; this small frictional system
+    # without rotation then grows the round-off of the restart (write_restart maps the
+    # positions of the tilted box to box coordinates and back) by orders of magnitude
+    assert_same_series(whole.timeseries.iloc[:INTERVALS + 1], continued.timeseries.iloc[:INTERVALS + 1], rel=0.0)
+    assert_same_series(whole.timeseries.iloc[:INTERVALS + 3], continued.timeseries.iloc[:INTERVALS + 3], rel=1e-10)
+    assert len(continued.timeseries) == len(whole.timeseries)
+    fw, fc = frames(tmp_path / "whole" / "dump.lammpstrj"), frames(tmp_path / "part" / "dump.lammpstrj")
+    assert sorted(fw) == sorted(fc)  # the frame at the checkpoint's step once, not twice

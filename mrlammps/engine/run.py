@@ -229,14 +229,18 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
     return sampler, induction
 
 
-# Checkpoints along the way: about this many per run (record.checkpoint), besides the last.
-CHECKPOINTS_PER_RUN = 10
+# Checkpoints along the way: one every this many samples (record.checkpoint), besides the
+# last: about ten in a run of the default ~400 samples. A count of samples, not a share of
+# the run, so that a run and a longer run of the same scene checkpoint at the same samples:
+# writing a restart file converts the positions of the tilted box to box coordinates and back
+# (LAMMPS's write_restart), which moves them by round-off, and the two runs then stay the same
+# run until the shorter one ends (tests/test_continue.py).
+CHECKPOINT_EVERY_SAMPLES = 40
 
 
 def _checkpoint_every(deck: Deck, stepper: TimeStepper) -> int:
     """Samples between two checkpoints along the way."""
-    samples = stepper.n_intervals if stepper.adaptive else math.ceil(stepper.total_steps / deck.sample_every)
-    return max(1, samples // CHECKPOINTS_PER_RUN)
+    return CHECKPOINT_EVERY_SAMPLES
 
 
 def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: int) -> None:
