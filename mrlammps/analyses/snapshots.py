@@ -228,7 +228,14 @@ def render_ovito(view: FrameView, run_dir: str | Path, out_png: str | Path, size
 
 
     source = import_file(str(RunRecord(Path(run_dir)).dump_path))
+    # the frames of the file counted first: asked for a frame while OVITO still scans the
+    # file, compute() may give frame 0 (seen under load in CI, 2026-12-23), and the snapshot
+    # would show the unsheared start under the title of the frame asked for
+    frames = source.source.num_frames
     data = source.compute(view.frame)
+    if frames <= view.frame or data.attributes.get("Timestep") != view.step:
+        raise SnapshotError(f"OVITO read step {data.attributes.get('Timestep')} of the dump ({frames} frames) for "
+                            f"frame {view.frame} (step {view.step}); use --renderer matplotlib")
     # Colour by class, matched by atom id (OVITO keeps the file's order; MDAnalysis sorts by id)
     by_id = dict(zip(view.ids.tolist(), view.classes.tolist()))
     ids = np.asarray(data.particles["Particle Identifier"])
