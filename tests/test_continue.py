@@ -194,3 +194,22 @@ def test_a_plain_lammps_run_with_a_fixed_step_continues_on_its_route(tmp_path):
     assert len(continued.timeseries) == len(whole.timeseries)
     fw, fc = frames(tmp_path / "whole" / "dump.lammpstrj"), frames(tmp_path / "part" / "dump.lammpstrj")
     assert sorted(fw) == sorted(fc)  # the frame at the checkpoint's step once, not twice
+
+
+@pytest.mark.parametrize("flip_strain", [0.3, 0.6], ids=["flip-after-the-checkpoint", "flip-before-it"])
+def test_the_box_flip_is_continued(tmp_path, flip_strain):
+    # fix deform flips the tilted box at strain 0.5 (xz -> xz - L): the first part ends at
+    # strain 0.4 (the flip in the continued part) or 0.7 (the flip in the restart file)
+    fast = BASE[:3] + ["run.sample_every_steps=250", "field.H_kA_per_m=171", "friction.mu=1.0",
+                       "shear.rate_per_s=1000", "run.dump_frames=0"]
+    interval = build_deck(load_scene(None, fast + ["run.time_s=0.001"]), resolve_plugin()[0]).sample_interval_s
+    n = int(np.ceil((flip_strain + 0.1) / 1000 / interval))
+    whole = run_scene(load_scene(None, fast + [f"run.time_s={2 * n * interval!r}"]), tmp_path / "whole")
+    run_scene(load_scene(None, fast + [f"run.time_s={n * interval!r}"]), tmp_path / "part")
+    continued = continue_run(tmp_path / "part", time_s=2 * n * interval)
+    strain = whole.timeseries["strain"]
+    assert (strain.iloc[n] < 0.5 < strain.iloc[-1]) if flip_strain < 0.5 else (0.5 < strain.iloc[n])
+    assert_same_series(whole.timeseries, continued.timeseries)
+    log = (tmp_path / "part" / "log.lammps").read_text()
+    assert any(line.split()[2].startswith("-") for line in log.splitlines()
+               if len(line.split()) > 3 and line.split()[0].isdigit())  # the tilt went negative: flipped
