@@ -137,3 +137,17 @@ def test_a_flat_curve_is_called_flat_only_by_the_equivalence_test():
     # a rise of 10x: different
     rising = screen.screen_rows(runs(lambda mu: 100 * mu)).iloc[0]
     assert rising["flat_within_5pct"] == "different"
+
+
+def test_the_rotational_drag_is_a_factor_and_older_tables_are_at_its_default(tmp_path):
+    old = runs(lambda mu: 200.0, rotation="overdamped")  # a table from before the drag was varied
+    old["key"] = [f"o{i}" for i in range(len(old))]
+    new = runs(lambda mu: 300.0 + 100 * mu, rotation="overdamped")
+    new["kinetics.rotational_drag_factor"] = 100.0
+    new["key"] = [f"n{i}" for i in range(len(new))]
+    old.to_csv(tmp_path / "old.csv", index=False)
+    new.to_csv(tmp_path / "new.csv", index=False)
+    rows = screen.screen_rows(screen.runs_table([tmp_path / "old.csv", tmp_path / "new.csv"]))
+    assert len(rows) == 2
+    assert set(rows["combination"]) == {"rotation overdamped, cap 10, k_t capped, induction",
+                                        "rotation overdamped, rotational drag x100, cap 10, k_t capped, induction"}

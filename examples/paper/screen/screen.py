@@ -49,7 +49,11 @@ from mrlammps.studies.verdicts import equivalence_to_reference, locate_optimum  
 
 MU = "friction.mu"
 SEED = "system.seed"
-FACTORS = ("kinetics.rotation", "kinetics.normal_force_cap", "kinetics.mindlin_stiffness", "field.mutual_induction")
+FACTORS = ("kinetics.rotation", "kinetics.normal_force_cap", "kinetics.mindlin_stiffness", "field.mutual_induction",
+           "kinetics.rotational_drag_factor")
+# A factor a table of runs does not state (a chunk from before it was varied) is at its
+# schema default there; a missing cap is "no cap" and stays so.
+FACTOR_DEFAULTS = {"kinetics.rotational_drag_factor": 1.0}
 COMPONENTS = {"plate": "tau_plate_total_Pa", "xz": "tau_xz_total_Pa", "paper": "tau_paper_total_Pa"}
 CONDITIONS_FIELDS = ("system.n_particles", "field.H_kA_per_m", "shear.rate_per_s", "system.volume_fraction",
                      "field.magnetization", "run.time_s")
@@ -66,6 +70,9 @@ def combination_label(row) -> str:
              "no cap" if cap is None or (isinstance(cap, float) and math.isnan(cap)) else
              f"cap {cap:g}, k_t {row['kinetics.mindlin_stiffness']}",
              "induction" if bool(row["field.mutual_induction"]) else "no induction"]
+    drag = row.get("kinetics.rotational_drag_factor", 1.0)
+    if drag is not None and not (isinstance(drag, float) and math.isnan(drag)) and float(drag) != 1.0:
+        parts.insert(1, f"rotational drag x{float(drag):g}")
     return ", ".join(parts)
 
 
@@ -118,11 +125,21 @@ def single_run_maximum(g: pd.DataFrame) -> str:
             "1 seed)")
 
 
-def screen_rows(table: pd.DataFrame) -> pd.DataFrame:
-    done = table[table["status"] == "completed"].copy()
+def with_factors(table: pd.DataFrame) -> pd.DataFrame:
+    """``table`` with a column for every factor (FACTOR_DEFAULTS where a table does not state
+    one, None for the others: no cap)."""
+    table = table.copy()
     for f in FACTORS:
-        if f not in done.columns:
-            done[f] = None
+        if f not in table.columns:
+            table[f] = FACTOR_DEFAULTS.get(f)
+        elif f in FACTOR_DEFAULTS:
+            table[f] = table[f].fillna(FACTOR_DEFAULTS[f])
+    return table
+
+
+def screen_rows(table: pd.DataFrame) -> pd.DataFrame:
+    table = with_factors(table)
+    done = table[table["status"] == "completed"].copy()
     done["kinetics.normal_force_cap"] = done["kinetics.normal_force_cap"].astype(float)
     rows = []
     keys = list(FACTORS)
@@ -193,6 +210,7 @@ def with_run_conditions(table: pd.DataFrame, sweep_dir: Path) -> pd.DataFrame:
 
 
 def figure(table: pd.DataFrame, out: Path) -> Path:
+    table = with_factors(table)
     done = table[table["status"] == "completed"].copy()
     done["kinetics.normal_force_cap"] = done["kinetics.normal_force_cap"].astype(float)
     groups = list(done.groupby(list(FACTORS), dropna=False))
@@ -235,7 +253,7 @@ def runs_table(sources: list[str | Path]) -> pd.DataFrame:
             tables.append(pd.read_csv(source))
         else:
             raise SystemExit(f"error: {source}: neither a sweep directory nor a CSV table of runs")
-    table = pd.concat(tables, ignore_index=True, sort=False)
+    table = with_factors(pd.concat(tables, ignore_index=True, sort=False))
     return table.drop_duplicates("key", keep="last").reset_index(drop=True)
 
 
