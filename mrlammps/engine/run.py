@@ -32,6 +32,7 @@ from mrlammps.record.checkpoint import (
     Checkpoint,
     CheckpointError,
     continuation_identity,
+    other_restart,
 )
 from mrlammps.record.files import (
     CHECKPOINT_FILE,
@@ -133,8 +134,7 @@ def run_deck(
     state = _RunState(resume=checkpoint, rows=list(earlier_rows or []))
     if checkpoint:
         state.steps_done = checkpoint.step
-        state.next_restart = RESTART_FILES[1] if checkpoint.restart_file == RESTART_FILES[0] else RESTART_FILES[0]
-        state.segments = list(checkpoint.segments)
+        state.next_restart = other_restart(checkpoint.restart_file)
     with contextlib.ExitStack() as stack:
         if stop is None:
             stop = stack.enter_context(stop_requests())
@@ -203,7 +203,6 @@ class _RunState:
     next_restart: str = RESTART_FILES[0]  # the restart file the next checkpoint writes (they alternate)
     checkpoint_step: int | None = None  # the step of the last checkpoint written
     checkpoint_written: dict[str, Any] | None = None
-    segments: list[dict[str, Any]] = field(default_factory=list)  # the parts a continued run had
 
 
 def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
@@ -238,11 +237,6 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
 CHECKPOINT_EVERY_SAMPLES = 40
 
 
-def _checkpoint_every(deck: Deck, stepper: TimeStepper) -> int:
-    """Samples between two checkpoints along the way."""
-    return CHECKPOINT_EVERY_SAMPLES
-
-
 def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: int) -> None:
     """A LAMMPS restart file and checkpoint.json at the current sample (collective). A
     checkpoint that cannot be written (a full disk) is noted, and the run goes on."""
@@ -255,11 +249,11 @@ def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: in
                        stepper=stepper.state(), scene_hash=continuation_identity(deck.scene),
                        lammps_version=int(lmp.version()), mrlammps=__version__, physics_version=PHYSICS_VERSION,
                        plugin_sources_sha256=sources_sha256() if deck.plugin_path else None,
-                       segments=state.segments).save(run_dir)
+                       segments=state.resume.segments if state.resume else []).save(run_dir)
     except Exception as exc:  # noqa: BLE001 - LAMMPS's write error, or the JSON's OSError
         state.checkpoint_written = {"error": f"no checkpoint at step {state.steps_done}: {exc}"}
         return
-    state.next_restart = RESTART_FILES[1] if name == RESTART_FILES[0] else RESTART_FILES[0]
+    state.next_restart = other_restart(name)
     state.checkpoint_step = state.steps_done
     state.checkpoint_written = {"step": state.steps_done, "time_s": stepper.time_s, "file": CHECKPOINT_FILE}
 
@@ -270,7 +264,6 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
     target extends it), a stop is agreed, or trouble raises SimulationFailed; a checkpoint
     every few samples."""
     stepper = state.stepper
-    every = _checkpoint_every(deck, stepper)
     while not stepper.done or _extend_for_precision(deck, state.rows, stepper, state.precision):
         interval = stepper.next_interval()
         if stepper.adaptive:
@@ -296,7 +289,7 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
             on_sample(row, state.steps_done)
         if stopping:
             break
-        if not stepper.done and stepper.intervals_done % every == 0:
+        if not stepper.done and stepper.intervals_done % CHECKPOINT_EVERY_SAMPLES == 0:
             _write_checkpoint(lmp, deck, run_dir, state, rank)
 
 

@@ -88,13 +88,10 @@ def continuation_identity(scene) -> str:
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 
 
-def next_restart_name(run_dir: str | Path) -> str:
-    """The restart name the next checkpoint writes: not the one the current checkpoint needs."""
-    try:
-        current = json.loads((Path(run_dir) / CHECKPOINT_FILE).read_text()).get("restart_file")
-    except (OSError, ValueError, AttributeError):
-        current = None
-    return RESTART_FILES[1] if current == RESTART_FILES[0] else RESTART_FILES[0]
+def other_restart(name: str) -> str:
+    """The restart file the next checkpoint writes: the other of RESTART_FILES than ``name``,
+    which the current checkpoint needs."""
+    return RESTART_FILES[1] if name == RESTART_FILES[0] else RESTART_FILES[0]
 
 
 def rows_up_to(run_dir: str | Path, samples: int) -> list[dict[str, float]]:

@@ -173,8 +173,9 @@ def _continue_where_it_stopped(scene_data: dict[str, Any], run_dir: Path, status
     threads *= max(1, ranks)
     try:
         scene = scene_from_dict(scene_data)
-        point = Checkpoint.load(run_dir)
-        if point.scene_hash != continuation_identity(scene) or not point.time_s < scene.run.time_s:
+        # the sweep's scene is the one the checkpoint ran (continue_run checks the directory's
+        # scene.toml against it, and the rest: the end, the versions, the run's status)
+        if Checkpoint.load(run_dir).scene_hash != continuation_identity(scene):
             return None
         result = continue_run(run_dir, time_s=scene.run.time_s, stop=stop, threads=threads)
     except (CheckpointError, SceneError, DeckError):
