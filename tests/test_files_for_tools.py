@@ -106,7 +106,7 @@ def test_each_sphere_gets_its_own_radius_from_the_dump(tmp_path):
     assert u.trajectory.units["time"] == "lj"  # no unit given: the dump's own (reduced) time
     assert [ts.time for ts in u.trajectory] == [0.0, 0.125]
     io = pytest.importorskip("ovito.io", reason='pip install ovito')
-    pipeline = io.import_file(str(path))
+    pipeline = io.import_file(str(path), multiple_frames=True)
     assert pipeline.source.num_frames == 2  # the file scanned before a frame is asked for (snapshots.py)
     data = pipeline.source.compute(1)
     assert data.attributes["Time"] == 0.125

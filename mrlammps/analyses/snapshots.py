@@ -227,8 +227,8 @@ def render_ovito(view: FrameView, run_dir: str | Path, out_png: str | Path, size
     from ovito.vis import TachyonRenderer, TextLabelOverlay, Viewport  # noqa: PLC0415
 
 
-    source = import_file(str(RunRecord(Path(run_dir)).dump_path))
-    # the frames of the file counted first: asked for a frame while OVITO still scans the
+    source = import_file(str(RunRecord(Path(run_dir)).dump_path), multiple_frames=True)
+    # every frame of the file (multiple_frames), counted first: asked for a frame while OVITO still scans the
     # file, compute() may give frame 0 (seen under load in CI, 2026-12-23), and the snapshot
     # would show the unsheared start under the title of the frame asked for
     frames = source.source.num_frames

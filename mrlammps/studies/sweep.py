@@ -174,8 +174,10 @@ def _continue_where_it_stopped(scene_data: dict[str, Any], run_dir: Path, status
     try:
         scene = scene_from_dict(scene_data)
         # the sweep's scene is the one the checkpoint ran (continue_run checks the directory's
-        # scene.toml against it, and the rest: the end, the versions, the run's status)
-        if Checkpoint.load(run_dir).scene_hash != continuation_identity(scene):
+        # scene.toml against it, the versions and the run's status), and it has a part left
+        # to run (a checkpoint at the end with a damaged summary: the run starts anew)
+        point = Checkpoint.load(run_dir)
+        if point.scene_hash != continuation_identity(scene) or not point.time_s < scene.run.time_s:
             return None
         result = continue_run(run_dir, time_s=scene.run.time_s, stop=stop, threads=threads)
     except (CheckpointError, SceneError, DeckError):
