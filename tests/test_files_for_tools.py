@@ -47,7 +47,7 @@ def test_ovito_reads_the_simulated_time_and_the_radii_of_a_dump(tiny_run):
     series = series_time_s(tiny_run)
     text = (tiny_run / "dump.lammpstrj").read_text()
     assert text.count("ITEM: TIME\n") == text.count("ITEM: TIMESTEP\n") == 4
-    pipeline = io.import_file(str(tiny_run / "dump.lammpstrj"))
+    pipeline = io.import_file(str(tiny_run / "dump.lammpstrj"), multiple_frames=True)
     assert pipeline.source.num_frames == 4
     for frame in range(4):
         data = pipeline.source.compute(frame)
