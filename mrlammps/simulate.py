@@ -216,6 +216,10 @@ def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average
     that ran, it states that one (``run.sample_every_steps``), so that the scene run from the
     start gives the same samples; a run continued to its own end (an interrupted one) keeps
     its scene as it was."""
+    if scene.stages and abs(time_s - scene.run.time_s) > 1e-12 * scene.run.time_s:
+        raise SceneError([f"--time {time_s * 1e3:g} ms: a staged run is continued only to its own end "
+                          f"({scene.run.time_s * 1e3:g} ms; its stages fix its sample grid): run a scene with a "
+                          "longer last stage instead"], "the continued scene")
     data = scene.resolved()
     data["run"]["time_s"] = time_s
     if scene.shear.oscillatory and scene.shear.periods is not None:  # its length is a number of periods

@@ -404,6 +404,40 @@ def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") ->
     return save_figure(fig, out_png)
 
 
+def plot_stages(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:
+    """A staged run's stress against time, split by contribution, each stage marked with its
+    rate and field and the window of its mean (summary.json "stages") shaded; the run's
+    conditions in the caption."""
+
+    run_dir = Path(run_dir)
+    ts = read_timeseries(run_dir)
+    record = RunRecord.load(run_dir)
+    stages = record.summary.get("stages") or []
+    fig, ax = subplots(figsize=(8, 4.6))
+    for col in [c for c in ts.columns if c.startswith(f"tau_{kind}_")]:
+        name = col.removeprefix(f"tau_{kind}_").removesuffix("_Pa")
+        ax.plot(ts["time_s"] * 1e3, ts[col], lw=2 if name == "total" else 1, label=name)
+    top = ax.get_ylim()[1]
+    for st in stages:
+        start, end = st["start_s"] * 1e3, st["end_s"] * 1e3
+        if st["index"]:
+            ax.axvline(start, color="0.4", lw=0.8, ls="--")
+        ax.axvspan(st["window_s"][0] * 1e3, end, color="0.93", zorder=0,
+                   label="stage means' windows" if st["index"] == 0 else None)
+        ax.text(0.5 * (start + end), top, f"stage {st['index']}\n{st['rate_per_s']:g} 1/s\n{st['H_kA_per_m']:g} kA/m",
+                ha="center", va="top", fontsize=7)
+    ax.set_xlabel("time t (ms)")
+    ax.set_ylabel(label(f"tau_{kind}_total_Pa").replace(" (Pa)", ", split by contribution (Pa)"))
+    ax.legend(fontsize=7, loc="lower right")
+    scene = record.scene
+    caption = (f"N = {scene.system.n_particles}, phi = {scene.system.volume_fraction:g}, mu = {scene.friction.mu:g}, "
+               f"d = {scene.material.diameter_m:g} m, Ms = {scene.material.saturation_magnetization_A_per_m:g} A/m "
+               f"({scene.field.magnetization}), eta = {scene.fluid.viscosity_Pa_s:g} Pa s, rotation "
+               f"{scene.kinetics.rotation}; seed {scene.system.seed}")
+    fig.text(0.01, 0.01, caption, fontsize=7, ha="left", va="bottom")
+    return save_figure(fig, out_png, caption_lines=1)
+
+
 def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
     """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
     fig, ax = subplots(figsize=(6, 4.2))

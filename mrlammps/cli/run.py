@@ -5,6 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from mrlammps.analyses.plots import plot_stages
 from mrlammps.cli.common import (
     UsageError,
     add_scene_arguments,
@@ -28,10 +29,10 @@ from mrlammps.engine.parallel import (
 )
 from mrlammps.engine.plugin.build import rebuild_hint, resolve_plugin
 from mrlammps.record.checkpoint import Checkpoint
-from mrlammps.record.files import DECK_FILE, PLUGIN_COPY
+from mrlammps.record.files import DECK_FILE, PLUGIN_COPY, STAGES_PLOT_FILE
 from mrlammps.record.report import report
 from mrlammps.record.run_record import RunRecord
-from mrlammps.record.rundir import clear_run_dir, run_dir_lock
+from mrlammps.record.rundir import claim_files, clear_run_dir, run_dir_lock
 from mrlammps.scene.load import SceneError
 from mrlammps.simulate import continue_run, prepare, run_scene
 
@@ -145,7 +146,15 @@ def cmd_run(args) -> int:
             ignore_further()
         if result.rank == 0:  # under mpirun every rank returns the same result
             print(report(result))
+            if scene.stages and len(result.timeseries) > 1:
+                print(f"wrote {_stages_figure(out)} (the stress by stage)")
         return 0 if result.ok else 1
+
+
+def _stages_figure(run_dir: Path) -> Path:
+    """A staged run's figure of stress against time by stage, in its run directory."""
+    claim_files(run_dir, [STAGES_PLOT_FILE])
+    return plot_stages(run_dir, run_dir / STAGES_PLOT_FILE)
 
 
 def cmd_continue(args) -> int:

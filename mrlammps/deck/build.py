@@ -21,7 +21,7 @@ from mrlammps.deck.errors import DeckError
 from mrlammps.deck.physics.base import PLUGIN_MISSING, Contribution, lammps_number
 from mrlammps.deck.physics.catalog import contributions
 from mrlammps.deck.rendering import environment, macros
-from mrlammps.model.derived import Derived, derive, sphere_moments_red
+from mrlammps.model.derived import Derived, derive, moment_magnitude, sphere_moments_red
 from mrlammps.model.packing import pack
 from mrlammps.model.timestep import (
     TimestepChoice,
@@ -33,6 +33,7 @@ from mrlammps.record.files import DECK_FILE, DUMP_FILE, PLUGIN_COPY
 from mrlammps.record.rundir import claim_files
 from mrlammps.scene.schema import Scene
 from mrlammps.scene.sizes import SizeError
+from mrlammps.scene.stages import Protocol, sample_grid_s
 
 NEIGHBOR_SKIN_D = 0.1  # d; fastest of 0.05..0.8 at the base condition (bench/bench_neighbor.py)
 
@@ -95,6 +96,21 @@ class Deck:
     dump_every_samples: int = 0  # a dump frame every this many samples (0: no dump)
     physics: list[Contribution] = field(default_factory=list)  # the contributions, in deck order (mrlammps.deck.physics)
     resume: ResumePoint | None = None  # a continued run: it starts from this restart file
+    # A staged run (scene.stages): each stage's reduced moment (None without moments) and its
+    # reduced rate, beside the reference (the scene's [field] and [shear]) the body sets up.
+    stage_moments_red: list[float | None] = field(default_factory=list)
+    stage_rates_red: list[float] = field(default_factory=list)
+
+    @property
+    def protocol(self) -> Protocol:
+        return Protocol(self.scene)
+
+    def stage_commands(self, index: int, previous: int | None) -> str:
+        """The commands that switch the run to stage ``index`` from stage ``previous`` (None: from
+        the reference the deck's body sets up, as at a run's start or after a restart file):
+        the shear rate (fix deform again, from the tilt it has reached) and the moments, each
+        only where it changes, so that a stage like the reference leaves the run untouched."""
+        return stage_commands(self.context, self.stage_moments_red, self.stage_rates_red, index, previous)
 
     def log_append_command(self, path: str | Path) -> str:
         """The command that makes LAMMPS append its log to ``path`` (a continued run)."""
@@ -157,7 +173,9 @@ class Deck:
             return self.text
         return environment().get_template("scene.lmp.j2").render(
             **{**self.context, "plugin_path": f"./{PLUGIN_COPY}", "plugin_beside": True}, file_dir=None,
-            standalone_run_steps=run_commands(self.total_steps))
+            standalone_run_steps=run_commands(self.total_steps),
+            standalone_stages=_standalone_stages(self.scene, self.timestep.dt_s, self.stage_moments_red,
+                                                 self.stage_rates_red, self.context))
 
     def write_names(self, *, plugin_beside: bool = False) -> list[str]:
         """The names ``write`` writes: the script, the files it reads, the plugin's copy."""
@@ -232,6 +250,56 @@ def oscillatory_timestep(scene: Scene, ts: TimestepChoice) -> TimestepChoice:
     return TimestepChoice(dt_s=dt, bound_s=ts.bound_s, limited_by=ts.limited_by, bounds_s=ts.bounds_s)
 
 
+def stage_commands(context: dict[str, Any], moments: list[float | None], rates: list[float], index: int,
+                   previous: int | None) -> str:
+    """Deck.stage_commands from the deck's template context and its stages' reduced moments
+    and rates."""
+    if not rates:
+        return ""
+    rate_before = float(context["shear_rate"]) if previous is None else rates[previous]
+    moment_before = (None if context["dipole_moment"] is None else float(context["dipole_moment"])) \
+        if previous is None else moments[previous]
+    lines = []
+    if rates[index] != rate_before and context["shear"]:
+        lines.append(_runtime().stage_rate(_num(rates[index]), context["integrator"] == "fix-move"))
+    moment = moments[index]
+    if moment is not None and moment != moment_before:
+        lines.append(_runtime().stage_moment(_num(moment)))
+    return "\n".join(str(line).strip("\n") for line in lines)
+
+
+def stage_sample_interval_s(scene: Scene) -> float:
+    """A staged run's sample interval: the longest one of at most run.time_s / TARGET_SAMPLES
+    that divides every stage's duration, so that every stage starts on a sample."""
+    return sample_grid_s(scene, scene.run.time_s / TARGET_SAMPLES)
+
+
+def staged_timestep(scene: Scene, ts: TimestepChoice) -> TimestepChoice:
+    """A staged run: the time step shrunk so that a whole number of steps makes one sample
+    interval (hence a whole number per stage)."""
+    interval = stage_sample_interval_s(scene)
+    dt = interval / max(1, math.ceil(interval / ts.dt_s - 1e-9))
+    return TimestepChoice(dt_s=dt, bound_s=ts.bound_s, limited_by=ts.limited_by, bounds_s=ts.bounds_s)
+
+
+def _stages(scene: Scene, dv: Derived, context: dict[str, Any]) -> tuple[list[float | None], list[float]]:
+    """Each stage's reduced moment (in the reference's units: p scales with the moment m(H) of
+    the stage's field; None without moments) and reduced shear rate."""
+    protocol = Protocol(scene)
+    if not protocol.staged:
+        return [], []
+    moments: list[float | None] = []
+    for i in range(len(protocol.stages)):
+        if context["dipole_moment"] is None:
+            moments.append(None)
+            continue
+        H = protocol.field_of(i)
+        stage_scene = scene.model_copy(update={"field": scene.field.model_copy(update={"H_kA_per_m": H})})
+        moments.append(dv.moment_red() * moment_magnitude(stage_scene) / moment_magnitude(scene))
+    rates = [protocol.rate_of(i) * dv.time_unit for i in range(len(protocol.stages))]
+    return moments, rates
+
+
 def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> tuple[int, int, int]:
     """(total steps, steps between samples, steps between dump frames (0: none)) of a fixed dt;
     a continued run keeps the cadence of the run it continues (``resume``)."""
@@ -239,6 +307,8 @@ def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> t
     if resume is not None:
         return total_steps, resume.sample_every, resume.sample_every * resume.dump_every_samples
     sample_every = scene.run.sample_every_steps or max(1, total_steps // TARGET_SAMPLES)
+    if scene.stages:  # dt divides the sample grid, which divides every stage (staged_timestep)
+        sample_every = max(1, round(stage_sample_interval_s(scene) / dt_s))
     if scene.shear.oscillatory:  # dt divides the sample interval (oscillatory_timestep)
         interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
         sample_every = max(1, round(interval / dt_s))
@@ -425,6 +495,8 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None, *
     ts = choose_timestep(scene, dv)
     if scene.shear.oscillatory:
         ts = oscillatory_timestep(scene, ts)
+    if scene.stages:
+        ts = staged_timestep(scene, ts)
     total_steps, sample_every, dump_every = _schedule(scene, ts.dt_s, resume)
     use_plugin = plugin_path is not None
     # The adaptive step resets dt between runs, which LAMMPS's fix move (the no-plugin route) refuses.
@@ -441,9 +513,12 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None, *
         files_read = {name for c in physics for name in c.files()}
         if resume.restart_file in files_read:  # pragma: no cover - names are the package's own
             raise DeckError(f"the restart file {resume.restart_file} clashes with a file of the deck")
+    stage_moments, stage_rates = _stages(scene, dv, context)
     template = environment().get_template("scene.lmp.j2")
     body = template.render(**context, file_dir=None, standalone_run_steps=None)
-    full = template.render(**context, file_dir=None, standalone_run_steps=run_commands(total_steps))
+    standalone = _standalone_stages(scene, ts.dt_s, stage_moments, stage_rates, context)
+    full = template.render(**context, file_dir=None, standalone_run_steps=run_commands(total_steps),
+                           standalone_stages=standalone)
     assert full.startswith(body)
     files = {name: text for c in physics for name, text in c.files().items()}
     return Deck(
@@ -466,4 +541,18 @@ def build_deck(scene: Scene, plugin_path: str | Path | None, positions_d=None, *
         dump_every_samples=dump_every // sample_every if dump_every else 0,
         physics=physics,
         resume=resume,
+        stage_moments_red=stage_moments,
+        stage_rates_red=stage_rates,
     )
+
+
+def _standalone_stages(scene: Scene, dt_s: float, moments, rates, context) -> list[dict[str, Any]] | None:
+    """The standalone trailer of a staged deck: each stage's commands and its run commands."""
+    if not rates:
+        return None
+    out, previous = [], None
+    for i, stage in enumerate(scene.stages):
+        out.append({"index": i, "duration_s": f"{stage.duration_s:g}", "commands": stage_commands(context, moments, rates, i, previous),
+                    "runs": run_commands(max(1, round(stage.duration_s / dt_s)))})
+        previous = i
+    return out

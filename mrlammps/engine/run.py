@@ -152,7 +152,7 @@ def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: in
     stops end in ``state`` (never raised); the LAMMPS instance is closed at the end."""
     try:
         earlier = list(state.rows)
-        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory), rank == 0,
+        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory, deck.protocol.staged), rank == 0,
                               earlier_rows=earlier) as series:
 
             def record(row: dict[str, float]) -> None:  # each sample on disk at once
@@ -203,6 +203,7 @@ class _RunState:
     next_restart: str = RESTART_FILES[0]  # the restart file the next checkpoint writes (they alternate)
     checkpoint_step: int | None = None  # the step of the last checkpoint written
     checkpoint_written: dict[str, Any] | None = None
+    stage: int | None = None  # the stage the run is in (None: the reference the deck's body set up)
 
 
 def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
@@ -223,6 +224,7 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
                                    f"step {state.resume.step}", "Continue from a whole checkpoint.")
     if nranks > 1:
         lmp.commands_string(deck.stop_agreement_commands())
+    _enter_stage(lmp, deck, state, deck.protocol.index_at(state.stepper.time_s))
     induction = _start_induction(deck, lmp, resumed=state.resume is not None)
     lmp.command("run 0 post no")
     return sampler, induction
@@ -235,6 +237,15 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
 # (LAMMPS's write_restart), which moves them by round-off, and the two runs then stay the same
 # run until the shorter one ends (tests/test_continue.py).
 CHECKPOINT_EVERY_SAMPLES = 40
+
+
+def _enter_stage(lmp, deck: Deck, state: _RunState, index: int) -> None:
+    """Switch a staged run to stage ``index`` (its rate and moments) unless it is in it."""
+    if deck.protocol.staged and index != state.stage:
+        commands = deck.stage_commands(index, state.stage)
+        if commands:
+            lmp.commands_string(commands)
+        state.stage = index
 
 
 def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: int) -> None:
@@ -266,6 +277,7 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
     stepper = state.stepper
     while not stepper.done or _extend_for_precision(deck, state.rows, stepper, state.precision):
         interval = stepper.next_interval()
+        _enter_stage(lmp, deck, state, deck.protocol.index_at(interval.end_time_s))  # stages start on samples
         if stepper.adaptive:
             lmp.command(deck.timestep_command(interval.dt_s))
             if interval.dump:

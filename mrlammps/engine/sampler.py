@@ -13,10 +13,14 @@ from mrlammps.model import stress
 from mrlammps.model.units import Units
 
 
-def timeseries_columns(contributions: list[str], oscillatory: bool = False) -> list[str]:
+def timeseries_columns(contributions: list[str], oscillatory: bool = False, staged: bool = False) -> list[str]:
     # oscillatory shear adds the imposed rate gamma0 omega cos(omega t) (the Lissajous plot's
-    # second axis); "strain" is then gamma0 sin(omega t), the box tilt / L_z
+    # second axis); "strain" is then gamma0 sin(omega t), the box tilt / L_z. A staged run
+    # adds its stage (0, 1, ...: the stage of the interval that ended at the sample; the
+    # sample on a boundary ends the earlier stage), with that stage's rate and field.
     cols = ["step", "time_s", "strain", "dt_s"] + (["strain_rate_per_s"] if oscillatory else [])
+    if staged:
+        cols += ["stage", "strain_rate_per_s", "H_kA_per_m"]
     for kind in stress.STRESS_KINDS:
         cols += [f"tau_{kind}_{c}_Pa" for c in contributions] + [f"tau_{kind}_total_Pa"]
     cols += ["W_xx_total_Pa", "W_yy_total_Pa", "W_zz_total_Pa"]
@@ -38,6 +42,8 @@ class Sampler:
         self.units = Units.of(deck.derived)  # the one conversion of reduced stress to Pa
         self.n = deck.scene.system.n_particles
         self.gdot_red = float(deck.context["shear_rate"])  # reduced shear rate: tilt strain per reduced time
+        self.protocol = deck.protocol  # the rate and field at each time (a staged run's stages)
+        self.stage = 0  # the stage of the sample being read (Dipoles.read: its field's Zeeman energy)
         mod = lammps_module()
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
@@ -69,7 +75,8 @@ class Sampler:
         # The tilt strain of the last step, which its forces did not see (docs/lammps-notes.md: the
         # one-step lag); read by the contributions that recompute pairs from positions.
         t_now = step * self.deck.timestep.dt_s if time_s is None else time_s
-        self.last_step_strain = scene.shear.strain_increment(t_now, dt_s) if step > 0 else 0.0
+        self.last_step_strain = self.protocol.strain_increment(t_now, dt_s) if step > 0 else 0.0
+        self.stage = self.protocol.index_at(t_now)
         frame = SampleFrame(np.asarray(boxlo), lx, ly, lz, xy, xz, yz, step, dt_s)
         readings = {id(c): c.read(self, lmp, frame) for c in sorted(self.deck.physics, key=lambda c: not c.read_first)}
         tensors = {label: t for c in self.deck.physics for label, t in readings[id(c)].tensors.items()}
@@ -79,11 +86,14 @@ class Sampler:
         row: dict[str, float] = {
             "step": step,
             "time_s": time_s,
-            "strain": scene.shear.strain_at(time_s),
+            "strain": self.protocol.strain_at(time_s),
             "dt_s": dt_s,  # of the step that ended here (the adaptive step changes it between samples)
         }
         if scene.shear.oscillatory:
             row["strain_rate_per_s"] = scene.shear.rate_at(time_s)
+        if self.protocol.staged:
+            row.update(stage=self.stage, strain_rate_per_s=self.protocol.rate_of(self.stage),
+                       H_kA_per_m=self.protocol.field_of(self.stage))
         for kind in stress.STRESS_KINDS:
             total = 0.0
             for c in contributions:

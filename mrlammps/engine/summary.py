@@ -27,7 +27,9 @@ from mrlammps.record.files import (
 )
 from mrlammps.record.results import HEADLINE, headline, steady_state, warnings_for
 from mrlammps.record.startup import startup_overshoot
+from mrlammps.record.statistics import steady_mean
 from mrlammps.scene.schema import Scene
+from mrlammps.scene.stages import Protocol
 
 
 def start_time() -> str:
@@ -63,6 +65,7 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
             **(outcome.timestep or {"policy": "adaptive" if deck.adaptive_timestep else "fixed"}),
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
+        **({"stages": stage_statistics(scene, frame)} if scene.stages else {}),
         **({"checkpoint": outcome.checkpoint} if getattr(outcome, "checkpoint", None) else {}),
         **_startup_section(scene, frame, reached, stats),
         "units": Units.of(deck.derived).as_dict(),
@@ -78,12 +81,38 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
     return summary
 
 
+# The stresses each stage of a staged run states (over the second half of the stage).
+STAGE_OBSERVABLES = ("tau_plate_total_Pa", "tau_xz_total_Pa", "tau_paper_total_Pa", "tau_plate_magnetic_Pa")
+
+
+def stage_statistics(scene: Scene, frame: pd.DataFrame) -> list[dict[str, Any]]:
+    """Per stage of a staged run: its times, rate and field, and the mean of each stress over
+    the stage's second half (where a step test's response has mostly settled; the time
+    series holds the transient) with its standard error; a stage the run did not reach has
+    no means."""
+    protocol = Protocol(scene)
+    out = []
+    for i, (start, end) in enumerate(zip(protocol.starts, protocol.boundaries_s())):
+        window = [0.5 * (start + end), end]
+        rows = frame[(frame["time_s"] >= window[0] * (1 - 1e-12)) & (frame["time_s"] <= end * (1 + 1e-12))] \
+            if not frame.empty else frame
+        entry = {"index": i, "start_s": start, "end_s": end, "rate_per_s": protocol.rate_of(i),
+                 "H_kA_per_m": protocol.field_of(i), "window_s": window, "n_samples": int(len(rows))}
+        reached = not frame.empty and float(frame["time_s"].iloc[-1]) >= end * (1 - 1e-12)
+        for column in STAGE_OBSERVABLES:
+            if reached and column in rows:
+                m = steady_mean(rows[column].to_numpy(float))
+                entry[column] = {"mean": m.mean, "sem": m.sem, "n_eff": m.n_eff}
+        out.append(entry)
+    return out
+
+
 def _startup_section(scene: Scene, frame: pd.DataFrame, reached: float, stats: dict[str, Any]) -> dict[str, Any]:
     """{"startup": the stress overshoot of start-up} for a steady-shear run that reached its
     averaging window (mrlammps.record.startup; without a start-up in the run, the reason),
     else nothing."""
 
-    if scene.shear.oscillatory or scene.shear.rate_per_s <= 0 or frame.empty or reached <= scene.average_from:
+    if scene.stages or scene.shear.oscillatory or scene.shear.rate_per_s <= 0 or frame.empty or reached <= scene.average_from:
         return {}
     found = startup_overshoot(frame["time_s"], frame["strain"], frame[HEADLINE], scene.average_from,
                               steady_sem_Pa=(stats.get(HEADLINE) or {}).get("sem"))

@@ -24,6 +24,7 @@ VDW_TABLE_FILE = "vdw.table"  # the van der Waals table the deck reads
 PLUGIN_COPY = "mrlammps_plugin.so"  # `render`: the package plugin beside a standalone deck
 OSCILLATORY_FILE = "oscillatory.csv"  # G', G'' of an oscillatory run (analyses.oscillatory)
 LISSAJOUS_FILE = "lissajous.png"
+STAGES_PLOT_FILE = "stages.png"  # a staged run's stress against time, by stage (analyses.plots.plot_stages)
 SNAPSHOT_PREFIX = "snapshot_"  # snapshot_<step>.png, a snapshot's default name (analyses.snapshots)
 CHECKPOINT_FILE = "checkpoint.json"  # the engine's state at the last checkpoint (record.checkpoint)
 RESTART_FILES = ("checkpoint.a.restart", "checkpoint.b.restart")  # LAMMPS restart files, alternating

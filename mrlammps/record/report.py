@@ -22,7 +22,9 @@ def report(result: _RunOutcome) -> str:
         lo, hi = s["averaging_window_s"]
         lines.append(f"steady state over {lo * 1e3:.3g}-{hi * 1e3:.3g} ms (mean ± standard error from the "
                      "integrated autocorrelation time):")
-        lines.append(format_table(s["steady_state"], s["contributions"], s.get("averaging_window_s")))
+        # a staged run's window is its last stage's: no run.time_s to advise (the stages set it)
+        lines.append(format_table(s["steady_state"], s["contributions"],
+                                  None if s.get("stages") else s.get("averaging_window_s")))
         h = s["headline"]
         if h:
             extra = ""
@@ -32,6 +34,12 @@ def report(result: _RunOutcome) -> str:
                          + ("" if h.get("stationary", True) else ", NOT STATIONARY") + ")")
             lines.append(f"headline shear stress tau_plate = {h['tau_plate_Pa']:.4g} ± {h['tau_plate_sem_Pa']:.2g} Pa"
                          + extra)
+    for st in s.get("stages") or []:
+        means = st.get("tau_plate_total_Pa")
+        lines.append(f"stage {st['index']}: {st['start_s'] * 1e3:.4g}-{st['end_s'] * 1e3:.4g} ms at {st['rate_per_s']:g} 1/s, "
+                     f"{st['H_kA_per_m']:g} kA/m: tau_plate = "
+                     + (f"{means['mean']:.4g} ± {means['sem']:.2g} Pa over {st['window_s'][0] * 1e3:.4g}-"
+                        f"{st['window_s'][1] * 1e3:.4g} ms" if means else "not reached"))
     prov = s["provenance"]
     lines.append(
         (f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), " if not s.get("continued")

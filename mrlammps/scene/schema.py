@@ -16,6 +16,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
 from mrlammps.scene.sizes import SizeError, box_edge_m, csv_digest, sizes_of
+from mrlammps.scene.stages import Stage, stage_problems
 from mrlammps.scene.tables import table_digest, table_problems
 
 # A magnetization or field below this (A/m) but above 0 gives moments whose forces underflow
@@ -603,6 +604,9 @@ class Scene(_Section):
     dipole: Dipole = Dipole()
     kinetics: Kinetics = Kinetics()
     run: Run = Run()
+    # A staged protocol (mrlammps.scene.stages): [[stages]] tables, each a duration with its
+    # shear rate and field; None: the steady shear and field of [shear] and [field] throughout.
+    stages: list[Stage] | None = None
 
     @model_validator(mode="before")
     @classmethod
@@ -620,6 +624,7 @@ class Scene(_Section):
     def _cross_checks(self) -> "Scene":
         problems: list[str] = []
         problems += _oscillation_checks(self)
+        problems += stage_problems(self)  # sets run.time_s from the stages (before the checks below)
         if self.run.max_time_s is not None and self.run.target_sem_percent is None:
             problems.append("run.max_time_s is the cap of run.target_sem_percent: set the target, or unset max_time_s")
         if self.run.max_time_s is not None and self.run.max_time_s < self.run.time_s:
@@ -687,8 +692,13 @@ class Scene(_Section):
 
     @property
     def average_from(self) -> float:
-        """Start of the averaging window, s."""
-        return self.run.average_from_s if self.run.average_from_s is not None else 0.5 * self.run.time_s
+        """Start of the averaging window, s: run.average_from_s, else the second half of the
+        run (of a staged run: of its last stage)."""
+        if self.run.average_from_s is not None:
+            return self.run.average_from_s
+        if self.stages:
+            return self.run.time_s - 0.5 * self.stages[-1].duration_s
+        return 0.5 * self.run.time_s
 
     @property
     def sizes(self):
@@ -703,6 +713,10 @@ class Scene(_Section):
         distribution material.diameter_m is the derived reference D[4,3], not a given value:
         left out (the distribution gives it again)."""
         data = self.model_dump(mode="json")
+        if data.get("stages") is None:  # unstaged: the resolved scene (and run key) of before stages existed
+            data.pop("stages", None)
+        else:
+            data["stages"] = [{k: v for k, v in st.items() if v is not None} for st in data["stages"]]
         if self.material.size_distribution is None:  # equal spheres: the resolved scene (and run key) of before
             del data["material"]["size_distribution"]
         else:

@@ -16,9 +16,10 @@ from mrlammps.deck.physics.base import (
     syntax,
 )
 from mrlammps.model import stress
-from mrlammps.model.derived import Derived, zeeman_energy_J
+from mrlammps.model.derived import Derived, moment_magnitude, zeeman_energy_J
 from mrlammps.model.induction import DEFAULT_TOLERANCE, induction_every_steps, law_table
 from mrlammps.scene.schema import Scene
+from mrlammps.scene.stages import Protocol
 
 # LAMMPS pair sub-style of each dipole.style.
 DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/dipole/sf"}
@@ -120,9 +121,18 @@ class Dipoles(Contribution):
             )
         # the magnetic energy per particle (J): Zeeman plus the dipole pair energy (without c_m)
         pair_energy = lmp.numpy.extract_compute("mag_energy", sampler.GLOBAL, sampler.SCALAR)
-        zeeman = zeeman_energy_J(self.dv.mean_moment, self.scene.field.H_kA_per_m)
+        zeeman = self._zeeman_J(sampler.stage)
         energy = zeeman + float(pair_energy) * self.dv.energy_unit / sampler.n
         return Reading(tensors={"magnetic": tensor}, columns={"magnetic_energy_per_particle_J": energy})
+
+    def _zeeman_J(self, stage: int) -> float:
+        """-m.B0 per sphere in the field of ``stage`` (a staged run's; else the scene's)."""
+        protocol = Protocol(self.scene)
+        if not protocol.staged:
+            return zeeman_energy_J(self.dv.mean_moment, self.scene.field.H_kA_per_m)
+        H = protocol.field_of(stage)
+        scene = self.scene.model_copy(update={"field": self.scene.field.model_copy(update={"H_kA_per_m": H})})
+        return zeeman_energy_J(moment_magnitude(scene) * self.dv.volume_particle, H)
 
 
 INDUCTION_TABLE_FILE = "induction.table"
