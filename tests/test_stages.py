@@ -265,3 +265,18 @@ def test_run_prints_each_stage_and_draws_them(tmp_path, capsys):
     assert f"wrote {png}" in out and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     summary = json.loads((tmp_path / "run" / "summary.json").read_text())
     assert "startup" not in summary and summary["averaging_window_s"][0] == pytest.approx(0.0015, rel=1e-9)
+
+
+def test_the_structure_of_each_frame_sees_its_stages_field(staged_run):
+    """`analyze` recomputes the magnetic energy of every frame from its moments: with the
+    Zeeman energy of the stage the frame is in, it is the run's own column at that step."""
+    from mrlammps.analyses.structure import analyze_run
+
+    _, run, run_dir = staged_run
+    frames = analyze_run(run_dir)
+    common = frames.merge(run.timeseries[["step", "stage", "magnetic_energy_per_particle_J"]], on="step",
+                          suffixes=("", "_run"))
+    assert set(common["stage"]) == {0, 1, 2}
+    assert np.allclose(common["magnetic_energy_per_particle_J"], common["magnetic_energy_per_particle_J_run"],
+                       rtol=1e-3, atol=1e-30)
+    assert (common.loc[common["stage"] == 1, "magnetic_energy_per_particle_J"] == 0).all()

@@ -29,7 +29,7 @@ the cluster's periodic dimensionality (``periodic_dim``; the rank-determination 
 ``percolating`` = periodic_dim > 0. Neighbour searches use one minimum image per pair, so
 r_max and the energy cut-off must not exceed half the box's smallest perpendicular width
 (``RDF`` raises; ``StructureAnalysis`` skips g(r) then).
-- ``StructureAnalysis(run_dir, r_max=4, nbins=160, tol=0.05, energy_cutoff=4)``: the whole
+- ``StructureAnalysis(run_dir, r_max=4, nbins=160, tol=0.05, energy_cutoff=the run's dipole cut-off)``: the whole
   per-frame table of a run (what ``mrlammps analyze`` and ``mrlammps study`` write);
   ``.run(...)``, then ``.save()`` (structure.parquet, structure_summary.json, structure.png)
   or ``.record()`` (also summary.json["structure"]). ``analyze_run(run_dir)`` = run + save.
@@ -78,7 +78,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 
 from mrlammps.analyses.dumps import dump_frame_count, iter_frames, open_dump, step_dt_s, step_times_s, truncation_note
 from mrlammps.analyses.plots import subplots
-from mrlammps.model.derived import multibody_correction, zeeman_energy_J
+from mrlammps.model.derived import in_field, moment_magnitude, multibody_correction, zeeman_energy_J
+from mrlammps.scene.stages import Protocol
 from mrlammps.model.kernels import (
     min_image,
     pairs_in_box,
@@ -640,8 +641,9 @@ class StructureAnalysis(AnalysisBase):
     the first, middle and last analysed frame (``results.g_r``), when ``r_max`` fits the box."""
 
     def __init__(self, run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
-                 energy_cutoff: float = 4.0, universe=None, **kwargs):
-        """``universe``: a Universe of the run's dump the caller opened already (``open_dump``,
+                 energy_cutoff: float | None = None, universe=None, **kwargs):
+        """``energy_cutoff``: d; default the run's own dipole.cutoff_d (the pairs its magnetic
+        energy column sums). ``universe``: a Universe of the run's dump the caller opened already (``open_dump``,
         or MDAnalysis's own reader of that file), analysed frame by frame with the run's scene
         and stresses; it must hold the run's spheres and frames (else ValueError)."""
         self.run_dir = Path(run_dir)
@@ -662,6 +664,8 @@ class StructureAnalysis(AnalysisBase):
     def _prepare(self):
         record = RunRecord.load(self.run_dir)
         self._scene = record.scene
+        if self.energy_cutoff is None:
+            self.energy_cutoff = float(self._scene.dipole.cutoff_d)
         self._contributions = record.contributions
         self._units = record.units
         self._time_of = step_times_s(self.run_dir)
@@ -670,18 +674,32 @@ class StructureAnalysis(AnalysisBase):
         # polydisperse: the mean moment (the reference one times <d^3> / d^3)
         moment = float(record.derived.get("moment", 0.0)) * float(record.derived.get("mean_volume_ratio") or 1.0)
         self._zeeman_J = zeeman_energy_J(moment, self._scene.field.H_kA_per_m)
+        # a staged run: the field (and moment) of the stage a frame is in
+        self._protocol = Protocol(self._scene)
+        self._moment_J_per_T = moment
         sliced = self._sliced_trajectory
         frames = list(sliced.frames) if hasattr(sliced, "frames") else list(range(sliced.start, sliced.stop, sliced.step))
         self._keep_g = sorted({frames[0], frames[len(frames) // 2], frames[-1]}) if frames else []
         self._full = iter_frames(self.run_dir / DUMP_FILE)  # float64 frames, in step with the Universe
         self._rows, self._g_frames, self._sizes, self._dips = [], {}, [], []
 
+    def _zeeman_at(self, time_s: float) -> float:
+        """-m.B0 per particle (J) at ``time_s``: in the scene's field, or a staged run's stage's."""
+        if not self._protocol.staged:
+            return self._zeeman_J
+        H = self._protocol.field_of(self._protocol.index_at(time_s))
+        reference = moment_magnitude(self._scene)
+        ratio = moment_magnitude(in_field(self._scene, H)) / reference if reference > 0 else 0.0
+        return zeeman_energy_J(self._moment_J_per_T * ratio, H)
+
     def _single_frame(self):
         ts = self._ts
         dims = ts.dimensions
         pos = self.universe.atoms.positions.astype(np.float64)
         keep_g = ts.frame in self._keep_g
-        cut = max(1.0 + self.tol, self.energy_cutoff, self.r_max if keep_g else 0.0)
+        # g(r) only where r_max fits the box (as below): else it would widen the search past it
+        fits = self.r_max <= max_rdf_range(dims) + 1e-9
+        cut = max(1.0 + self.tol, self.energy_cutoff, self.r_max if keep_g and fits else 0.0)
         pairs, dr = pairs_within(pos, dims, cut)  # one neighbour search for contacts, energy and g(r)
         near = np.einsum("pa,pa->p", dr, dr) < (1.0 + self.tol) ** 2 * 1.0000001
         fc = frame_clusters(pos, dims, self.tol, pairs[near], dr[near])
@@ -693,7 +711,7 @@ class StructureAnalysis(AnalysisBase):
         if all(k in ts.data for k in ("mux", "muy", "muz")):
             e = dipole_energy_per_particle(pos, frame_moments(ts), dims, self.energy_cutoff, 0.0, pairs, dr)
             row["magnetic_pair_energy_per_particle_J"] = e * self._units.energy_J
-            row["magnetic_energy_per_particle_J"] = e * self._units.energy_J + self._zeeman_J
+            row["magnetic_energy_per_particle_J"] = e * self._units.energy_J + self._zeeman_at(row["time_s"])
         self._rows.append(row)
         cl = fc["clusters"]
         self._sizes.append(cl["size"])
@@ -716,7 +734,7 @@ class StructureAnalysis(AnalysisBase):
             return out
         _, box_lines, columns, data = frame64
         plate = plate_stress_per_atom(columns, data, box_lines, step, self._scene, self._contributions,
-                                      self._scene.shear.strain_increment(self._time_of(step), self._dt_of(step)))
+                                      self._protocol.strain_increment(self._time_of(step), self._dt_of(step)))
         if plate is not None:
             lx, ly, lz = dump_box(box_lines)[1][:3]
             for name in CLASSES:
@@ -787,7 +805,7 @@ DEFINITIONS = {
 
 
 def analyze_run(run_dir, r_max: float = 4.0, nbins: int = 160, tol: float = CONTACT_TOL,
-                energy_cutoff: float = 4.0, plot: bool = True, step: int | None = None,
+                energy_cutoff: float | None = None, plot: bool = True, step: int | None = None,
                 verbose: bool = False) -> pd.DataFrame:
     """``StructureAnalysis`` of every ``step``-th dump frame, saved: one row per frame;
     writes structure.parquet, structure_summary.json and (``plot``) structure.png."""

@@ -21,7 +21,7 @@ from mrlammps.deck.errors import DeckError
 from mrlammps.deck.physics.base import PLUGIN_MISSING, Contribution, lammps_number
 from mrlammps.deck.physics.catalog import contributions
 from mrlammps.deck.rendering import environment, macros
-from mrlammps.model.derived import Derived, derive, moment_magnitude, sphere_moments_red
+from mrlammps.model.derived import Derived, derive, in_field, moment_magnitude, sphere_moments_red
 from mrlammps.model.packing import pack
 from mrlammps.model.timestep import (
     TimestepChoice,
@@ -294,8 +294,7 @@ def _stages(scene: Scene, dv: Derived, context: dict[str, Any]) -> tuple[list[fl
             moments.append(None)
             continue
         H = protocol.field_of(i)
-        stage_scene = scene.model_copy(update={"field": scene.field.model_copy(update={"H_kA_per_m": H})})
-        moments.append(dv.moment_red() * moment_magnitude(stage_scene) / moment_magnitude(scene))
+        moments.append(dv.moment_red() * moment_magnitude(in_field(scene, H)) / moment_magnitude(scene))
     rates = [protocol.rate_of(i) * dv.time_unit for i in range(len(protocol.stages))]
     return moments, rates
 

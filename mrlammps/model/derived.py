@@ -179,6 +179,12 @@ def derive(scene: Scene) -> Derived:
     )
 
 
+def in_field(scene: Scene, H_kA_per_m: float) -> Scene:
+    """``scene`` in another external field (a stage's, mrlammps.scene.stages): the same scene
+    otherwise, not validated again (a stage's field is checked against the scene's)."""
+    return scene.model_copy(update={"field": scene.field.model_copy(update={"H_kA_per_m": H_kA_per_m})})
+
+
 def moment_magnitude(scene: Scene) -> float:
     """Magnetization |M| (A/m) of the scene's law (field.magnetization) in the external field
     H (mrlammps/model/magnetization.py): the moment of a sphere in the uniform field is M V_p."""

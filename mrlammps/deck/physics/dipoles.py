@@ -16,7 +16,7 @@ from mrlammps.deck.physics.base import (
     syntax,
 )
 from mrlammps.model import stress
-from mrlammps.model.derived import Derived, moment_magnitude, zeeman_energy_J
+from mrlammps.model.derived import Derived, in_field, moment_magnitude, zeeman_energy_J
 from mrlammps.model.induction import DEFAULT_TOLERANCE, induction_every_steps, law_table
 from mrlammps.scene.schema import Scene
 from mrlammps.scene.stages import Protocol
@@ -131,8 +131,7 @@ class Dipoles(Contribution):
         if not protocol.staged:
             return zeeman_energy_J(self.dv.mean_moment, self.scene.field.H_kA_per_m)
         H = protocol.field_of(stage)
-        scene = self.scene.model_copy(update={"field": self.scene.field.model_copy(update={"H_kA_per_m": H})})
-        return zeeman_energy_J(moment_magnitude(scene) * self.dv.volume_particle, H)
+        return zeeman_energy_J(moment_magnitude(in_field(self.scene, H)) * self.dv.volume_particle, H)
 
 
 INDUCTION_TABLE_FILE = "induction.table"
