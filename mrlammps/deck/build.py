@@ -105,6 +105,12 @@ class Deck:
     def protocol(self) -> Protocol:
         return Protocol(self.scene)
 
+    def rate_command(self, rate_per_s: float) -> str:
+        """The commands that shear the box at ``rate_per_s`` from here on (stress-controlled
+        shear: each interval's rate), from the tilt reached."""
+        return str(_runtime().stage_rate(_num(rate_per_s * self.derived.time_unit),
+                                         self.context["integrator"] == "fix-move")).strip("\n")
+
     def stage_commands(self, index: int, previous: int | None) -> str:
         """The commands that switch the run to stage ``index`` from stage ``previous`` (None: from
         the reference the deck's body sets up, as at a run's start or after a restart file):
@@ -268,6 +274,20 @@ def stage_commands(context: dict[str, Any], moments: list[float | None], rates: 
     return "\n".join(str(line).strip("\n") for line in lines)
 
 
+# Stress-controlled shear: the control interval (a sample interval) at most this fraction of
+# eta d^2 / F0. The controller's one-interval lag is stable below 2 eta / G; a structure of
+# shear modulus G up to 20 F0 / d^2 (tens of kPa at the paper's conditions) is then resolved.
+CONTROL_FRACTION = 0.1
+
+
+def control_interval_s(scene: Scene, dv: Derived) -> float | None:
+    """The longest sample interval of a stress-controlled run (engine.control), or None (not
+    stress-controlled, or no moments: then the usual ~400 samples)."""
+    if not scene.shear.stress_controlled or dv.F0 <= 0:
+        return None
+    return CONTROL_FRACTION * scene.fluid.viscosity_Pa_s * dv.d**2 / dv.F0
+
+
 def stage_sample_interval_s(scene: Scene) -> float:
     """A staged run's sample interval: the longest one of at most run.time_s / TARGET_SAMPLES
     that divides every stage's duration, so that every stage starts on a sample."""
@@ -308,6 +328,9 @@ def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> t
     sample_every = scene.run.sample_every_steps or max(1, total_steps // TARGET_SAMPLES)
     if scene.stages:  # dt divides the sample grid, which divides every stage (staged_timestep)
         sample_every = max(1, round(stage_sample_interval_s(scene) / dt_s))
+    control = control_interval_s(scene, derive(scene))
+    if control is not None and scene.run.sample_every_steps is None:
+        sample_every = max(1, min(sample_every, math.floor(control / dt_s)))
     if scene.shear.oscillatory:  # dt divides the sample interval (oscillatory_timestep)
         interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
         sample_every = max(1, round(interval / dt_s))
@@ -395,6 +418,7 @@ def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contri
         "spheres": spheres,
         "n_types": 1 if scene.sizes is None else scene.sizes.n_classes,
         "shear": scene.shear.rate_per_s > 0,
+        "stress_controlled": scene.shear.stress_controlled,
         "thermo_computes": ["c_pair_virial[5]"] + [f"c_{p['id']}[5]" for p in pressure_computes]
         + [t for c in physics for t in c.thermo_computes()],
         "version": __version__,

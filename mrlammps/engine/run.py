@@ -25,6 +25,7 @@ from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.lammps_loader import lammps_module, new_instance
 from mrlammps.engine.parallel import ParallelUnsupported, check_parallel, mpi_world
 from mrlammps.engine.plugin.build import sources_sha256
+from mrlammps.engine.control import StressControl
 from mrlammps.engine.sampler import Sampler, timeseries_columns
 from mrlammps.engine.stepping import TimeStepper
 from mrlammps.model.induction import InductionNotConverged
@@ -152,7 +153,8 @@ def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: in
     stops end in ``state`` (never raised); the LAMMPS instance is closed at the end."""
     try:
         earlier = list(state.rows)
-        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory, deck.protocol.staged), rank == 0,
+        with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory, deck.protocol.staged,
+                                                         deck.scene.shear.stress_controlled), rank == 0,
                               earlier_rows=earlier) as series:
 
             def record(row: dict[str, float]) -> None:  # each sample on disk at once
@@ -204,6 +206,8 @@ class _RunState:
     checkpoint_step: int | None = None  # the step of the last checkpoint written
     checkpoint_written: dict[str, Any] | None = None
     stage: int | None = None  # the stage the run is in (None: the reference the deck's body set up)
+    control: StressControl | None = None  # stress-controlled shear: the rate of each interval
+    applied_rate: float | None = None  # the rate fix deform has (None: the deck body's)
 
 
 def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
@@ -216,6 +220,8 @@ def _start_run(lmp, deck: Deck, body: str, nranks: int, state: _RunState):
                                "Lower system.volume_fraction or system.n_particles.")
     sampler = Sampler(deck)
     state.stepper = TimeStepper(deck)
+    if deck.scene.shear.stress_controlled:
+        state.control = sampler.control = StressControl(deck.scene, state.rows)
     if state.resume is not None:
         state.stepper.restore(state.resume.stepper)
         state.checkpoint_step = state.resume.step
@@ -248,6 +254,18 @@ def _enter_stage(lmp, deck: Deck, state: _RunState, index: int) -> None:
         state.stage = index
 
 
+def _control_rate(lmp, deck: Deck, state: _RunState) -> tuple[float, float] | None:
+    """Stress-controlled shear: the next interval's (rate, gain) from the samples so far, the
+    rate applied to the box (fix deform redefined when it changes); None otherwise."""
+    if state.control is None:
+        return None
+    rate, gain = state.control.next_rate(state.rows)
+    if rate != state.applied_rate:
+        lmp.commands_string(deck.rate_command(rate))
+        state.applied_rate = rate
+    return rate, gain
+
+
 def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: int) -> None:
     """A LAMMPS restart file and checkpoint.json at the current sample (collective). A
     checkpoint that cannot be written (a full disk) is noted, and the run goes on."""
@@ -278,6 +296,8 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
     while not stepper.done or _extend_for_precision(deck, state.rows, stepper, state.precision):
         interval = stepper.next_interval()
         _enter_stage(lmp, deck, state, deck.protocol.index_at(interval.end_time_s))  # stages start on samples
+        rate = _control_rate(lmp, deck, state)
+        time_before = stepper.time_s
         if stepper.adaptive:
             lmp.command(deck.timestep_command(interval.dt_s))
             if interval.dump:
@@ -290,6 +310,8 @@ def _sample_loop(lmp, deck: Deck, state: _RunState, record: Callable[[dict[str, 
         if stopping:
             state.status = "interrupted"
         stepper.advance(interval, state.steps_done - stepper.steps_done)
+        if state.control is not None:
+            state.control.advance(*rate, stepper.time_s - time_before)
         if stopping and stepper.done:
             state.status = "completed"  # the stop came with the last sample: the run is whole
         if interval.dump:

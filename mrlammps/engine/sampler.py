@@ -13,7 +13,8 @@ from mrlammps.model import stress
 from mrlammps.model.units import Units
 
 
-def timeseries_columns(contributions: list[str], oscillatory: bool = False, staged: bool = False) -> list[str]:
+def timeseries_columns(contributions: list[str], oscillatory: bool = False, staged: bool = False,
+                       stress_controlled: bool = False) -> list[str]:
     # oscillatory shear adds the imposed rate gamma0 omega cos(omega t) (the Lissajous plot's
     # second axis); "strain" is then gamma0 sin(omega t), the box tilt / L_z. A staged run
     # adds its stage (0, 1, ...: the stage of the interval that ended at the sample; the
@@ -21,6 +22,8 @@ def timeseries_columns(contributions: list[str], oscillatory: bool = False, stag
     cols = ["step", "time_s", "strain", "dt_s"] + (["strain_rate_per_s"] if oscillatory else [])
     if staged:
         cols += ["stage", "strain_rate_per_s", "H_kA_per_m"]
+    if stress_controlled:  # the rate (and gain) the controller set for the interval that ended at the sample
+        cols += ["strain_rate_per_s", "control_gain"]
     for kind in stress.STRESS_KINDS:
         cols += [f"tau_{kind}_{c}_Pa" for c in contributions] + [f"tau_{kind}_total_Pa"]
     cols += ["W_xx_total_Pa", "W_yy_total_Pa", "W_zz_total_Pa"]
@@ -44,6 +47,7 @@ class Sampler:
         self.gdot_red = float(deck.context["shear_rate"])  # reduced shear rate: tilt strain per reduced time
         self.protocol = deck.protocol  # the rate and field at each time (a staged run's stages)
         self.stage = 0  # the stage of the sample being read (Dipoles.read: its field's Zeeman energy)
+        self.control = None  # stress-controlled shear: the engine's StressControl (strain and rate)
         mod = lammps_module()
         self.GLOBAL, self.LOCAL = mod.LMP_STYLE_GLOBAL, mod.LMP_STYLE_LOCAL
         self.SCALAR, self.VECTOR, self.ARRAY = mod.LMP_TYPE_SCALAR, mod.LMP_TYPE_VECTOR, mod.LMP_TYPE_ARRAY
@@ -76,6 +80,8 @@ class Sampler:
         # one-step lag); read by the contributions that recompute pairs from positions.
         t_now = step * self.deck.timestep.dt_s if time_s is None else time_s
         self.last_step_strain = self.protocol.strain_increment(t_now, dt_s) if step > 0 else 0.0
+        if self.control is not None:
+            self.last_step_strain = self.control.rate_per_s * dt_s if step > 0 else 0.0
         self.stage = self.protocol.index_at(t_now)
         frame = SampleFrame(np.asarray(boxlo), lx, ly, lz, xy, xz, yz, step, dt_s)
         readings = {id(c): c.read(self, lmp, frame) for c in sorted(self.deck.physics, key=lambda c: not c.read_first)}
@@ -91,6 +97,9 @@ class Sampler:
         }
         if scene.shear.oscillatory:
             row["strain_rate_per_s"] = scene.shear.rate_at(time_s)
+        if self.control is not None:
+            row.update(strain=self.control.strain, strain_rate_per_s=self.control.rate_per_s,
+                       control_gain=self.control.gain)
         if self.protocol.staged:
             row.update(stage=self.stage, strain_rate_per_s=self.protocol.rate_of(self.stage),
                        H_kA_per_m=self.protocol.field_of(self.stage))

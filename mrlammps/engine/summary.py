@@ -3,6 +3,7 @@ notes and provenance, put together from the scene, the deck and what the engine 
 
 from __future__ import annotations
 
+import math
 import time
 from typing import Any
 
@@ -66,6 +67,7 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
         },
         **({"precision": outcome.precision} if outcome.precision else {}),
         **({"stages": stage_statistics(scene, frame)} if scene.stages else {}),
+        **({"creep": creep_statistics(scene, frame)} if scene.shear.stress_controlled and not frame.empty else {}),
         **({"checkpoint": outcome.checkpoint} if getattr(outcome, "checkpoint", None) else {}),
         **_startup_section(scene, frame, reached, stats),
         "units": Units.of(deck.derived).as_dict(),
@@ -83,6 +85,40 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
 
 # The stresses each stage of a staged run states (over the second half of the stage).
 STAGE_OBSERVABLES = ("tau_plate_total_Pa", "tau_xz_total_Pa", "tau_paper_total_Pa", "tau_plate_magnetic_Pa")
+
+
+# A stress-controlled run is "arrested" when the 95 % upper bound of its mean rate over the
+# window (or the largest rate in it) is below this fraction of the rate the liquid alone would
+# flow at (stress / eta), "flowing" when the 95 % lower bound (or the smallest rate) is above
+# it, else "undecided".
+ARREST_FRACTION = 0.01
+
+
+def creep_statistics(scene: Scene, frame: pd.DataFrame) -> dict[str, Any]:
+    """A stress-controlled run (engine.control): the imposed stress, the mean rate over the
+    averaging window with its error, the strain reached, the apparent viscosity stress / rate
+    and whether the strain stopped growing (ARREST_FRACTION, criterion stated)."""
+    sigma, eta = float(scene.shear.stress_Pa), scene.fluid.viscosity_Pa_s
+    window = frame[frame["time_s"] >= scene.average_from]
+    m = steady_mean(window["strain_rate_per_s"].to_numpy(float)) if len(window) else None
+    newtonian = sigma / eta
+    out: dict[str, Any] = {"stress_Pa": sigma, "newtonian_rate_per_s": newtonian,
+                           "strain_end": float(frame["strain"].iloc[-1]),
+                           "criterion": f"arrested if the 95 % upper bound of the window's mean rate (or its largest "
+                                        f"rate) is below {ARREST_FRACTION:g} x stress / eta, flowing if its lower bound "
+                                        "(or its smallest rate) is above"}
+    if m is None or not math.isfinite(m.mean):
+        return {**out, "state": "not reached"}
+    half = m.ci95_halfwidth if math.isfinite(m.ci95_halfwidth) else math.inf
+    threshold = ARREST_FRACTION * newtonian
+    rates = window["strain_rate_per_s"].to_numpy(float)
+    # the window's own range decides where its interval cannot (a series that does not decorrelate)
+    state = ("arrested" if min(m.mean + half, rates.max()) < threshold
+             else "flowing" if max(m.mean - half, rates.min()) > threshold else "undecided")
+    out.update(mean_rate_per_s=m.mean, rate_sem_per_s=m.sem, rate_ci95_halfwidth_per_s=m.ci95_halfwidth,
+               window_strain=float(window["strain"].iloc[-1] - window["strain"].iloc[0]),
+               apparent_viscosity_Pa_s=sigma / m.mean if m.mean > 0 else math.inf, state=state)
+    return out
 
 
 def stage_statistics(scene: Scene, frame: pd.DataFrame) -> list[dict[str, Any]]:
@@ -112,7 +148,7 @@ def _startup_section(scene: Scene, frame: pd.DataFrame, reached: float, stats: d
     averaging window (mrlammps.record.startup; without a start-up in the run, the reason),
     else nothing."""
 
-    if scene.stages or scene.shear.oscillatory or scene.shear.rate_per_s <= 0 or frame.empty or reached <= scene.average_from:
+    if scene.stages or scene.shear.oscillatory or scene.shear.stress_controlled or scene.shear.rate_per_s <= 0 or frame.empty or reached <= scene.average_from:
         return {}
     found = startup_overshoot(frame["time_s"], frame["strain"], frame[HEADLINE], scene.average_from,
                               steady_sem_Pa=(stats.get(HEADLINE) or {}).get("sem"))

@@ -34,6 +34,12 @@ def report(result: _RunOutcome) -> str:
                          + ("" if h.get("stationary", True) else ", NOT STATIONARY") + ")")
             lines.append(f"headline shear stress tau_plate = {h['tau_plate_Pa']:.4g} ± {h['tau_plate_sem_Pa']:.2g} Pa"
                          + extra)
+    c = s.get("creep")
+    if c:
+        lines.append(f"stress-controlled at {c['stress_Pa']:g} Pa: " + (
+            f"mean rate {c['mean_rate_per_s']:.4g} ± {c['rate_sem_per_s']:.2g} 1/s over the window "
+            f"({c['state']}; the liquid alone: {c['newtonian_rate_per_s']:.4g} 1/s), strain {c['strain_end']:.4g} at the end"
+            if "mean_rate_per_s" in c else f"{c['state']}"))
     for st in s.get("stages") or []:
         means = st.get("tau_plate_total_Pa")
         lines.append(f"stage {st['index']}: {st['start_s'] * 1e3:.4g}-{st['end_s'] * 1e3:.4g} ms at {st['rate_per_s']:g} 1/s, "

@@ -23,7 +23,7 @@ from mrlammps.record.statistics import (
 )
 
 HEADLINE = "tau_plate_total_Pa"
-NOT_OBSERVABLES = ("step", "time_s", "strain", "dt_s", "stage", "H_kA_per_m")  # the last two: staged runs
+NOT_OBSERVABLES = ("step", "time_s", "strain", "dt_s", "stage", "H_kA_per_m", "control_gain")  # staged, controlled runs
 
 
 def steady_state(frame: pd.DataFrame, start_s: float) -> dict[str, dict[str, Any]]:

@@ -385,8 +385,9 @@ class Shear(_Section):
     strain gamma(t) = strain_amplitude sin(2 pi frequency_Hz t), whose peak rate
     gamma0 * 2 pi f then *is* ``rate_per_s`` (set from them; see _oscillation)."""
 
-    mode: Literal["steady", "oscillatory"] = Field(
-        "steady", description="steady: constant rate_per_s; oscillatory: gamma0 sin(omega t)"
+    mode: Literal["steady", "oscillatory", "stress"] = Field(
+        "steady", description="steady: constant rate_per_s; oscillatory: gamma0 sin(omega t); stress: the shear "
+        "stress stress_Pa imposed (creep), the rate set by a controller, at most rate_per_s"
     )
     rate_per_s: float = Field(100.0, ge=0.0, le=MAX_SHEAR_RATE_PER_S,
                               description="shear rate gdot, 1/s (flow x, gradient z); oscillatory: the peak rate")
@@ -398,6 +399,9 @@ class Shear(_Section):
     )
     periods: int | None = Field(
         None, ge=1, le=100_000, description="oscillatory: run length in periods (sets run.time_s = periods / f)"
+    )
+    stress_Pa: float | None = Field(
+        None, ge=0.0, le=1e6, description="stress: the imposed shear stress, Pa (required in that mode)"
     )
 
     @model_validator(mode="before")
@@ -419,11 +423,20 @@ class Shear(_Section):
     def _mode_parameters(self) -> "Shear":
         problems = []
         names = ("strain_amplitude", "frequency_Hz", "periods")
-        if self.mode == "steady":
+        if self.mode != "stress" and self.stress_Pa is not None:
+            problems.append(f"shear.stress_Pa = {self.stress_Pa!r} applies only to shear.mode = 'stress' (now "
+                            f"{self.mode!r}); remove it or select that mode")
+        if self.mode != "oscillatory":
             for name in names:
                 if getattr(self, name) is not None:
                     problems.append(f"shear.{name} = {getattr(self, name)!r} applies only to shear.mode = "
-                                    "'oscillatory' (now 'steady'); remove it or select that mode")
+                                    f"'oscillatory' (now {self.mode!r}); remove it or select that mode")
+            if self.mode == "stress" and self.stress_Pa is None:
+                problems.append("shear.stress_Pa is required for shear.mode = 'stress' (the imposed shear stress, "
+                                "Pa; allowed range [0, 1e6])")
+            if self.mode == "stress" and self.rate_per_s <= 0:
+                problems.append("shear.rate_per_s = 0: with shear.mode = 'stress' it is the largest rate the "
+                                "controller may set (it sets the time step); allowed range (0, 1e5] 1/s")
         else:
             for name in names[:2]:
                 if getattr(self, name) is None:
@@ -441,6 +454,10 @@ class Shear(_Section):
     @property
     def oscillatory(self) -> bool:
         return self.mode == "oscillatory"
+
+    @property
+    def stress_controlled(self) -> bool:
+        return self.mode == "stress"
 
     @property
     def angular_frequency(self) -> float:
@@ -625,6 +642,15 @@ class Scene(_Section):
         problems: list[str] = []
         problems += _oscillation_checks(self)
         problems += stage_problems(self)  # sets run.time_s from the stages (before the checks below)
+        if self.shear.stress_controlled and self.shear.stress_Pa is not None:
+            newtonian = self.shear.stress_Pa / self.fluid.viscosity_Pa_s
+            if newtonian > self.shear.rate_per_s * (1 + 1e-12):
+                problems.append(
+                    f"shear.stress_Pa / fluid.viscosity_Pa_s = {newtonian:.4g} 1/s (the rate without particles) "
+                    f"exceeds shear.rate_per_s = {self.shear.rate_per_s:g}, the largest rate the controller may set "
+                    f"(it sets the time step): raise shear.rate_per_s to at least {newtonian:.4g} (allowed up to 1e5)")
+            if self.stages:
+                problems.append("stages: not available with shear.mode = 'stress'")
         if self.run.max_time_s is not None and self.run.target_sem_percent is None:
             problems.append("run.max_time_s is the cap of run.target_sem_percent: set the target, or unset max_time_s")
         if self.run.max_time_s is not None and self.run.max_time_s < self.run.time_s:
@@ -761,6 +787,7 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("shear", "strain_amplitude"): None,
     ("shear", "frequency_Hz"): None,
     ("shear", "periods"): None,
+    ("shear", "stress_Pa"): None,
     ("field", "magnetization_table"): None,
     ("material", "size_distribution"): None,
     ("kinetics", "mindlin_stiffness"): "uncapped",

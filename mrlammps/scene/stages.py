@@ -74,6 +74,8 @@ def stage_problems(scene: Scene) -> list[str]:
     rate_changes = any(s.rate_per_s is not None and s.rate_per_s != scene.shear.rate_per_s for s in stages)
     if scene.shear.oscillatory:
         problems.append("stages: not available with shear.mode = 'oscillatory' (use steady stages)")
+    if scene.shear.stress_controlled:
+        return problems  # refused with the mode (Scene's checks)
     if scene.run.target_sem_percent is not None:
         problems.append("run.target_sem_percent: not available with stages (a run past its last stage has no "
                         "protocol); lengthen the last stage")
