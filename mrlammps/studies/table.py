@@ -82,6 +82,10 @@ def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd
             for name, value in (s.get("startup") or {}).items():  # steady runs' start-up overshoot
                 if name.startswith(("startup_", "overshoot")):
                     row[name] = value
+            creep = s.get("creep") or {}  # stress-controlled runs: the state and the apparent viscosity
+            for name in ("state", "mean_rate_per_s", "rate_sem_per_s", "apparent_viscosity_Pa_s", "window_strain"):
+                if name in creep:
+                    row[f"creep_{name}"] = creep[name]
             for name, value in ((s.get("structure") or {}).get("steady_state") or {}).items():
                 if isinstance(value, (int, float)) and name not in ("step", "time_s"):
                     row[f"structure_{name}"] = value
