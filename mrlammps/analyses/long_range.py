@@ -1,0 +1,155 @@
+"""Long-range dipoles as a reference on a run's frames (docs/model.md, "What the dipole
+cut-off costs"): the magnetic energy and shear stress of each dump frame by Ewald summation
+(LAMMPS's kspace_style ewald/disp with pair lj/long/dipole/long, which take dipoles in a
+triclinic box, where ewald/dipole and pppm/dipole refuse one), against the truncated sums the
+package can run (point dipoles cut at r_c, LAMMPS's lj/cut/dipole/cut; shifted force,
+lj/sf/dipole/sf), with the time of one force evaluation of each.
+
+Point dipoles throughout (no multibody correction c_m, which has no Ewald form): the
+comparison isolates what the cut-off leaves out. The Ewald sum is that of the periodic
+system with conducting ("tin-foil") boundaries, LAMMPS's default. LAMMPS's pressure gives the
+upper triangle of the pair virial, W_xz = sum dx F_z, for every method; that is the component
+compared, tau_xz = -W_xz / V. The plate stress -W_zx needs the other triangle, which the
+k-space virial does not give. The truncated sums give it in Python
+(model.stress.native_dipole_tensor), so it is reported against the longest cut-off.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from mrlammps.analyses.dumps import iter_frames
+from mrlammps.analyses.structure import dump_box
+from mrlammps.engine.lammps_loader import lammps_module, new_instance
+from mrlammps.model import stress
+from mrlammps.record.files import DUMP_FILE
+from mrlammps.record.run_record import RunRecord
+
+METHODS = ("ewald", "cut", "sf")
+EWALD_REAL_CUTOFF_D = 4.0  # the real-space part of the Ewald sum; k-space takes the rest
+EWALD_ACCURACY = 1e-6  # relative force accuracy of ewald/disp
+TIMED_EVALUATIONS = 5  # force evaluations timed per method (a `run` without integrator)
+
+
+@dataclass(frozen=True)
+class DipoleSums:
+    """One method's result on one configuration (reduced units: p^2 / r^3 energies, volume
+    in d^3): energy per particle, W_xz / V (LAMMPS's pxz of the pair virial) and the wall
+    time of one force evaluation."""
+
+    energy_per_particle: float
+    w_xz_per_volume: float
+    seconds_per_evaluation: float
+
+
+def dipole_sums(positions, moments, box: tuple, lower=(0.0, 0.0, 0.0), *, method: str = "ewald",
+                cutoff_d: float = EWALD_REAL_CUTOFF_D, accuracy: float = EWALD_ACCURACY) -> DipoleSums:
+    """The point-dipole energy and W_xz of N dipoles (``moments``, reduced p) at ``positions``
+    (units of d) in the periodic triclinic box ``box`` = (lx, ly, lz, xy, xz, yz) with its lower
+    corner at ``lower``, by ``method``: "ewald" (ewald/disp, real space to ``cutoff_d``),
+    "cut" (point dipoles within ``cutoff_d``) or "sf" (shifted force to ``cutoff_d``)."""
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+    positions, moments = np.asarray(positions, dtype=float), np.asarray(moments, dtype=float)
+    lx, ly, lz, xy, xz, yz = box
+    half = 0.5 * min(lx, ly, lz)
+    if cutoff_d >= half:
+        raise ValueError(f"cutoff_d = {cutoff_d:g} must be below half the box ({half:.4g} d)")
+    lo = [float(v) for v in lower]
+    lx, ly, lz, xy, xz, yz = (float(v) for v in box)
+    mod = lammps_module()
+    LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR = mod.LMP_STYLE_GLOBAL, mod.LMP_TYPE_VECTOR
+    lmp = new_instance(log=None, screen=False)
+    try:
+        lmp.commands_string(f"""
+units           lj
+atom_style      hybrid sphere dipole
+atom_modify     map array
+boundary        p p p
+region          box prism {lo[0]!r} {lo[0] + lx!r} {lo[1]!r} {lo[1] + ly!r} {lo[2]!r} {lo[2] + lz!r} {xy!r} {xz!r} {yz!r} units box
+create_box      1 box
+""")
+        n = len(positions)
+        lmp.create_atoms(n, list(range(1, n + 1)), [1] * n, positions.ravel().tolist())
+        if lmp.get_natoms() != n:
+            raise ValueError(f"only {lmp.get_natoms()} of {n} positions lie in the box")
+        mu = lmp.numpy.extract_atom("mu")
+        ids = lmp.numpy.extract_atom("id")
+        mu[:n, :3] = moments[ids[:n] - 1]
+        mu[:n, 3] = np.linalg.norm(moments[ids[:n] - 1], axis=1)
+        lmp.commands_string("set group all diameter 1.0\nset group all charge 0.0\nset group all density 1.0")
+        cutoff_d = float(cutoff_d)
+        pair = {
+            # the dispersion flag "cut" with epsilon 0 is no LJ at all ("off" makes ewald/disp refuse the pair)
+            "ewald": f"pair_style lj/long/dipole/long cut long {cutoff_d!r}\npair_coeff * * 0.0 1.0\n"
+                     f"kspace_style ewald/disp {accuracy!r}",
+            "cut": f"pair_style lj/cut/dipole/cut 1.0 {cutoff_d!r}\npair_coeff * * 0.0 1.0",
+            "sf": f"pair_style lj/sf/dipole/sf 1.0 {cutoff_d!r}\npair_coeff * * 0.0 1.0",
+        }[method]
+        lmp.commands_string(pair + """
+neighbor        0.3 bin
+compute         w all pressure NULL virial
+thermo_style    custom step pe c_w[5]
+thermo_modify   norm yes
+run             0 post no
+""")
+        energy = float(lmp.get_thermo("pe"))
+        # W_xz / V: the pressure vector is xx yy zz xy xz yz (no kinetic part: the velocities are 0)
+        pxz = float(lmp.numpy.extract_compute("w", LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR)[4])
+        start = time.perf_counter()
+        lmp.command(f"run {TIMED_EVALUATIONS} pre no post no")
+        seconds = (time.perf_counter() - start) / TIMED_EVALUATIONS
+    finally:
+        lmp.close()
+    return DipoleSums(energy_per_particle=energy, w_xz_per_volume=pxz, seconds_per_evaluation=seconds)
+
+
+def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4.0, 6.0, 8.0),
+                 methods=("cut", "sf")) -> pd.DataFrame:
+    """Per frame (the last ``frames`` of the run's dump) and per method and cut-off: the
+    magnetic energy per particle (J) and tau_xz (Pa) of point dipoles, against the Ewald
+    sum of the same frame, and the time of one evaluation against that of the Ewald sum.
+    Also the plate stress -W_zx of the truncated sums (Python, model.stress), against the
+    longest cut-off's. Cut-offs at or above half the box are left out."""
+    run_dir = Path(run_dir)
+    record = RunRecord.load(run_dir)
+    units = record.units
+    wanted = list(iter_frames(run_dir / DUMP_FILE))[-frames:]
+    rows = []
+    for step, box_lines, columns, data in wanted:
+        lower, box = dump_box(box_lines)
+        col = {name: k for k, name in enumerate(columns)}
+        pos = data[:, [col["x"], col["y"], col["z"]]]
+        mom = data[:, [col["mux"], col["muy"], col["muz"]]]
+        usable = [rc for rc in cutoffs_d if rc < 0.5 * min(box[:3])]
+        reference = dipole_sums(pos, mom, box, lower, method="ewald")
+        volume = box[0] * box[1] * box[2]
+        plate_longest = -stress.native_dipole_tensor("cut", pos - lower, mom, box, max(usable), volume)[2, 0]
+        rows.append(_row(step, "ewald", EWALD_REAL_CUTOFF_D, reference, reference, units, None, plate_longest))
+        for method in methods:
+            for rc in usable:
+                sums = dipole_sums(pos, mom, box, lower, method=method, cutoff_d=rc)
+                plate = -stress.native_dipole_tensor(method, pos - lower, mom, box, rc, volume)[2, 0]
+                rows.append(_row(step, method, rc, sums, reference, units, plate, plate_longest))
+    return pd.DataFrame(rows)
+
+
+def _row(step, method, rc, sums: DipoleSums, reference: DipoleSums, units, plate, plate_longest) -> dict:
+    tau_xz = units.stress_to_Pa(-sums.w_xz_per_volume)
+    tau_xz_ref = units.stress_to_Pa(-reference.w_xz_per_volume)
+    return {
+        "step": step, "method": method, "cutoff_d": rc,
+        "energy_per_particle_J": sums.energy_per_particle * units.energy_J,
+        "energy_error_relative": sums.energy_per_particle / reference.energy_per_particle - 1.0,
+        "tau_xz_Pa": tau_xz, "tau_xz_ewald_Pa": tau_xz_ref,
+        "tau_xz_error_relative": tau_xz / tau_xz_ref - 1.0 if tau_xz_ref else float("nan"),
+        "tau_plate_Pa": None if plate is None else units.stress_to_Pa(plate),
+        "tau_plate_vs_longest_cut_relative": None if plate is None else plate / plate_longest - 1.0,
+        "seconds_per_evaluation": sums.seconds_per_evaluation,
+        "time_vs_ewald": sums.seconds_per_evaluation / reference.seconds_per_evaluation,
+    }
