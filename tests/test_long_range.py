@@ -78,3 +78,5 @@ def test_the_cutoff_table_of_a_run(tmp_path):
     errors = cut["tau_xz_error_relative"].abs().to_numpy()
     assert errors[-1] < errors[0]
     assert cut["tau_plate_vs_longest_cut_relative"].iloc[-1] == 0
+    assert abs(cut["tau_xz_vs_longest_cut_relative"].iloc[-1]) < 1e-9  # LAMMPS's W_xz = the Python tensor's
+    assert (table["net_transverse_moment"] < 1e-9).all()  # moments along the field (no induction)

@@ -48,7 +48,10 @@ def main() -> None:
     cuts = rows[rows["method"] != "ewald"]
     summary = cuts.groupby(["run", "method", "cutoff_d"]).agg(
         frames=("step", "size"),
+        net_transverse_moment=("net_transverse_moment", "mean"),
         tau_xz_error_mean=("tau_xz_error_relative", "mean"), tau_xz_error_sd=("tau_xz_error_relative", "std"),
+        tau_xz_vs_10d_mean=("tau_xz_vs_longest_cut_relative", "mean"),
+        tau_xz_vs_10d_sd=("tau_xz_vs_longest_cut_relative", "std"),
         tau_plate_vs_10d_mean=("tau_plate_vs_longest_cut_relative", "mean"),
         tau_plate_vs_10d_sd=("tau_plate_vs_longest_cut_relative", "std"),
         energy_error_mean=("energy_error_relative", "mean"),
@@ -59,18 +62,20 @@ def main() -> None:
     summary.to_csv(args.output / "cutoff_summary.csv", index=False)
     with pd.option_context("display.width", 200, "display.max_columns", 20):
         print(summary.round(4).to_string(index=False))
-    fig, axes = subplots(1, 2, figsize=(11, 4.6))
+    fig, axes = subplots(1, 3, figsize=(15, 4.6))
     for (run, method), g in summary.groupby(["run", "method"]):
         style = "-o" if method == "cut" else "--s"
         for ax, y, sd in ((axes[0], "tau_xz_error_mean", "tau_xz_error_sd"),
-                          (axes[1], "tau_plate_vs_10d_mean", "tau_plate_vs_10d_sd")):
+                          (axes[1], "tau_xz_vs_10d_mean", "tau_xz_vs_10d_sd"),
+                          (axes[2], "tau_plate_vs_10d_mean", "tau_plate_vs_10d_sd")):
             ax.errorbar(g["time_vs_cut_4d"], 100 * g[y], yerr=100 * g[sd], fmt=style, ms=4, capsize=2,
                         label=f"{method}: {run}")
             for _, r in g.iterrows():
                 ax.annotate(f"{r['cutoff_d']:g}", (r["time_vs_cut_4d"], 100 * r[y]), fontsize=6,
                             textcoords="offset points", xytext=(3, 3))
     axes[0].set_ylabel("tau_xz (-W_xz) error against Ewald (%)")
-    axes[1].set_ylabel("tau_plate (-W_zx) against the 10 d point cut (%)")
+    axes[1].set_ylabel("tau_xz (-W_xz) against the 10 d point cut (%)")
+    axes[2].set_ylabel("tau_plate (-W_zx) against the 10 d point cut (%)")
     for ax in axes:
         ax.set_xscale("log")
         ax.axhline(0, color="0.5", lw=0.8)

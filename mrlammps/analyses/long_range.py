@@ -114,8 +114,11 @@ def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4
     """Per frame (the last ``frames`` of the run's dump) and per method and cut-off: the
     magnetic energy per particle (J) and tau_xz (Pa) of point dipoles, against the Ewald
     sum of the same frame, and the time of one evaluation against that of the Ewald sum.
-    Also the plate stress -W_zx of the truncated sums (Python, model.stress), against the
-    longest cut-off's. Cut-offs at or above half the box are left out."""
+    Also tau_xz and the plate stress -W_zx of the truncated sums against the longest
+    cut-off's point sum (Python, model.stress): their convergence at a fixed boundary, apart
+    from the difference between the spherical truncation's boundary and Ewald's conducting
+    one, which a net moment across the field (``net_transverse_moment``) brings into the
+    conditionally convergent dipolar virial. Cut-offs at or above half the box are left out."""
     run_dir = Path(run_dir)
     record = RunRecord.load(run_dir)
     units = record.units
@@ -129,25 +132,31 @@ def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4
         usable = [rc for rc in cutoffs_d if rc < 0.5 * min(box[:3])]
         reference = dipole_sums(pos, mom, box, lower, method="ewald")
         volume = box[0] * box[1] * box[2]
-        plate_longest = -stress.native_dipole_tensor("cut", pos - lower, mom, box, max(usable), volume)[2, 0]
-        rows.append(_row(step, "ewald", EWALD_REAL_CUTOFF_D, reference, reference, units, None, plate_longest))
+        longest = stress.native_dipole_tensor("cut", pos - lower, mom, box, max(usable), volume)
+        # the net moment across the field per sphere, in units of the mean moment: where it is not
+        # zero, the conditionally convergent dipolar virial depends on the boundary at infinity
+        transverse = float(np.linalg.norm(mom[:, :2].mean(axis=0)) / np.linalg.norm(mom, axis=1).mean())
+        frame = {"step": step, "net_transverse_moment": transverse}
+        rows.append(_row(frame, "ewald", EWALD_REAL_CUTOFF_D, reference, reference, units, None, longest))
         for method in methods:
             for rc in usable:
                 sums = dipole_sums(pos, mom, box, lower, method=method, cutoff_d=rc)
                 plate = -stress.native_dipole_tensor(method, pos - lower, mom, box, rc, volume)[2, 0]
-                rows.append(_row(step, method, rc, sums, reference, units, plate, plate_longest))
+                rows.append(_row(frame, method, rc, sums, reference, units, plate, longest))
     return pd.DataFrame(rows)
 
 
-def _row(step, method, rc, sums: DipoleSums, reference: DipoleSums, units, plate, plate_longest) -> dict:
+def _row(frame: dict, method, rc, sums: DipoleSums, reference: DipoleSums, units, plate, longest) -> dict:
     tau_xz = units.stress_to_Pa(-sums.w_xz_per_volume)
     tau_xz_ref = units.stress_to_Pa(-reference.w_xz_per_volume)
+    plate_longest, xz_longest = -longest[2, 0], -longest[0, 2]
     return {
-        "step": step, "method": method, "cutoff_d": rc,
+        **frame, "method": method, "cutoff_d": rc,
         "energy_per_particle_J": sums.energy_per_particle * units.energy_J,
         "energy_error_relative": sums.energy_per_particle / reference.energy_per_particle - 1.0,
         "tau_xz_Pa": tau_xz, "tau_xz_ewald_Pa": tau_xz_ref,
         "tau_xz_error_relative": tau_xz / tau_xz_ref - 1.0 if tau_xz_ref else float("nan"),
+        "tau_xz_vs_longest_cut_relative": -sums.w_xz_per_volume / xz_longest - 1.0,
         "tau_plate_Pa": None if plate is None else units.stress_to_Pa(plate),
         "tau_plate_vs_longest_cut_relative": None if plate is None else plate / plate_longest - 1.0,
         "seconds_per_evaluation": sums.seconds_per_evaluation,
