@@ -49,11 +49,12 @@ def main() -> None:
     summary = cuts.groupby(["run", "method", "cutoff_d"]).agg(
         frames=("step", "size"),
         net_transverse_moment=("net_transverse_moment", "mean"),
+        longest_cutoff_d=("longest_cutoff_d", "min"),
         tau_xz_error_mean=("tau_xz_error_relative", "mean"), tau_xz_error_sd=("tau_xz_error_relative", "std"),
-        tau_xz_vs_10d_mean=("tau_xz_vs_longest_cut_relative", "mean"),
-        tau_xz_vs_10d_sd=("tau_xz_vs_longest_cut_relative", "std"),
-        tau_plate_vs_10d_mean=("tau_plate_vs_longest_cut_relative", "mean"),
-        tau_plate_vs_10d_sd=("tau_plate_vs_longest_cut_relative", "std"),
+        tau_xz_vs_longest_mean=("tau_xz_vs_longest_cut_relative", "mean"),
+        tau_xz_vs_longest_sd=("tau_xz_vs_longest_cut_relative", "std"),
+        tau_plate_vs_longest_mean=("tau_plate_vs_longest_cut_relative", "mean"),
+        tau_plate_vs_longest_sd=("tau_plate_vs_longest_cut_relative", "std"),
         energy_error_mean=("energy_error_relative", "mean"),
         time_vs_ewald=("time_vs_ewald", "median"), seconds_per_evaluation=("seconds_per_evaluation", "median"),
     ).reset_index()
@@ -66,23 +67,23 @@ def main() -> None:
     for (run, method), g in summary.groupby(["run", "method"]):
         style = "-o" if method == "cut" else "--s"
         for ax, y, sd in ((axes[0], "tau_xz_error_mean", "tau_xz_error_sd"),
-                          (axes[1], "tau_xz_vs_10d_mean", "tau_xz_vs_10d_sd"),
-                          (axes[2], "tau_plate_vs_10d_mean", "tau_plate_vs_10d_sd")):
+                          (axes[1], "tau_xz_vs_longest_mean", "tau_xz_vs_longest_sd"),
+                          (axes[2], "tau_plate_vs_longest_mean", "tau_plate_vs_longest_sd")):
             ax.errorbar(g["time_vs_cut_4d"], 100 * g[y], yerr=100 * g[sd], fmt=style, ms=4, capsize=2,
                         label=f"{method}: {run}")
             for _, r in g.iterrows():
                 ax.annotate(f"{r['cutoff_d']:g}", (r["time_vs_cut_4d"], 100 * r[y]), fontsize=6,
                             textcoords="offset points", xytext=(3, 3))
     axes[0].set_ylabel("tau_xz (-W_xz) error against Ewald (%)")
-    axes[1].set_ylabel("tau_xz (-W_xz) against the 10 d point cut (%)")
-    axes[2].set_ylabel("tau_plate (-W_zx) against the 10 d point cut (%)")
+    axes[1].set_ylabel("tau_xz (-W_xz) against the longest point cut (%)")
+    axes[2].set_ylabel("tau_plate (-W_zx) against the longest point cut (%)")
     for ax in axes:
         ax.set_xscale("log")
         ax.axhline(0, color="0.5", lw=0.8)
         ax.set_xlabel("time of one magnetic force evaluation / that of the 4 d point cut")
     axes[0].legend(fontsize=6)
     caption = (f"point dipoles (no c_m) on the last {args.frames} dump frames of each run (N = 2000, 50 ms, strain 5); "
-               f"labels: cut-off in d; error bars: between-frame sd. Ewald: ewald/disp, real space {EWALD_REAL_CUTOFF_D:g} d, "
+               f"labels: cut-off in d; the longest point cut: 10 d (8 d in a frame tilted past half the box's narrowest half-width); error bars: between-frame sd. Ewald: ewald/disp, real space {EWALD_REAL_CUTOFF_D:g} d, "
                f"accuracy {EWALD_ACCURACY:g}, conducting boundaries; one thread.")
     fig.text(0.01, 0.01, caption, fontsize=7, ha="left", va="bottom", wrap=True)
     save_figure(fig, args.output / "cutoff_error.png", caption_lines=2)

@@ -56,10 +56,9 @@ def dipole_sums(positions, moments, box: tuple, lower=(0.0, 0.0, 0.0), *, method
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     positions, moments = np.asarray(positions, dtype=float), np.asarray(moments, dtype=float)
-    lx, ly, lz, xy, xz, yz = box
-    half = 0.5 * min(lx, ly, lz)
+    half = half_width(box)
     if cutoff_d >= half:
-        raise ValueError(f"cutoff_d = {cutoff_d:g} must be below half the box ({half:.4g} d)")
+        raise ValueError(f"cutoff_d = {cutoff_d:g} must be below half the box ({half:.4g} d, its narrowest width)")
     lo = [float(v) for v in lower]
     lx, ly, lz, xy, xz, yz = (float(v) for v in box)
     mod = lammps_module()
@@ -109,6 +108,16 @@ run             0 post no
     return DipoleSums(energy_per_particle=energy, w_xz_per_volume=pxz, seconds_per_evaluation=seconds)
 
 
+def half_width(box: tuple) -> float:
+    """Half the narrowest width of the triclinic box (lx, ly, lz, xy, xz, yz): the longest
+    cut-off at which every pair is counted once (the minimum image)."""
+    lx, ly, lz, xy, xz, yz = (float(v) for v in box)
+    a, b, c = np.array([lx, 0.0, 0.0]), np.array([xy, ly, 0.0]), np.array([xz, yz, lz])
+    volume = lx * ly * lz
+    return 0.5 * min(volume / np.linalg.norm(np.cross(b, c)), volume / np.linalg.norm(np.cross(c, a)),
+                     volume / np.linalg.norm(np.cross(a, b)))
+
+
 def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4.0, 6.0, 8.0),
                  methods=("cut", "sf")) -> pd.DataFrame:
     """Per frame (the last ``frames`` of the run's dump) and per method and cut-off: the
@@ -129,14 +138,15 @@ def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4
         col = {name: k for k, name in enumerate(columns)}
         pos = data[:, [col["x"], col["y"], col["z"]]]
         mom = data[:, [col["mux"], col["muy"], col["muz"]]]
-        usable = [rc for rc in cutoffs_d if rc < 0.5 * min(box[:3])]
+        # below half the box's narrowest width, with MDAnalysis's margin (model.kernels.pairs_in_box)
+        usable = [rc for rc in cutoffs_d if rc * (1 + 1e-4) < half_width(box)]
         reference = dipole_sums(pos, mom, box, lower, method="ewald")
         volume = box[0] * box[1] * box[2]
         longest = stress.native_dipole_tensor("cut", pos - lower, mom, box, max(usable), volume)
         # the net moment across the field per sphere, in units of the mean moment: where it is not
         # zero, the conditionally convergent dipolar virial depends on the boundary at infinity
         transverse = float(np.linalg.norm(mom[:, :2].mean(axis=0)) / np.linalg.norm(mom, axis=1).mean())
-        frame = {"step": step, "net_transverse_moment": transverse}
+        frame = {"step": step, "net_transverse_moment": transverse, "longest_cutoff_d": max(usable)}
         rows.append(_row(frame, "ewald", EWALD_REAL_CUTOFF_D, reference, reference, units, None, longest))
         for method in methods:
             for rc in usable:
