@@ -36,7 +36,7 @@ def test_ewald_gives_the_lorentz_lattice_sum_in_a_triclinic_box(tilt):
     assert sums.energy_per_particle == pytest.approx(-2 * math.pi / 3 / 2.0**3, rel=1e-5)
     assert abs(sums.w_xz_per_volume) < 1e-12  # cubic symmetry: no shear stress
     # the truncated sum of the same lattice lacks the Lorentz (boundary) term: it is ~0
-    assert abs(dipole_sums(positions, moments, box, method="cut", cutoff_d=3.9).energy_per_particle) < 0.02
+    assert abs(dipole_sums(positions, moments, box, method="cut", cutoff_d=3.5).energy_per_particle) < 0.02
 
 
 def test_an_isolated_pair_is_the_same_by_every_method():
