@@ -280,3 +280,20 @@ def test_the_structure_of_each_frame_sees_its_stages_field(staged_run):
     assert np.allclose(common["magnetic_energy_per_particle_J"], common["magnetic_energy_per_particle_J_run"],
                        rtol=1e-3, atol=1e-30)
     assert (common.loc[common["stage"] == 1, "magnetic_energy_per_particle_J"] == 0).all()
+
+
+def test_a_sweep_of_staged_runs_tabulates_each_stage(tmp_path, capsys):
+    from mrlammps.studies.table import collect
+
+    write_scene(tmp_path, "[[stages]]\nduration_s = 0.001\n[[stages]]\nduration_s = 0.001\nH_kA_per_m = 0.0\n",
+                name="base")
+    (tmp_path / "matrix.toml").write_text('name = "staged"\nbase = "base.toml"\n[axes]\n"friction.mu" = [0.5, 1.0]\n')
+    assert main(["sweep", str(tmp_path / "matrix.toml"), "-o", str(tmp_path / "sweep"), "-j", "1", "--quiet"]) == 0
+    table = collect(tmp_path / "sweep")
+    assert len(table) == 2 and (table["status"] == "completed").all()
+    for _, row in table.iterrows():
+        run_dir = next(d for d in (tmp_path / "sweep" / "runs").iterdir() if d.name == row["key"])
+        stages = json.loads((run_dir / "summary.json").read_text())["stages"]
+        for st in stages:
+            assert row[f"stage{st['index']}_tau_plate_total_Pa"] == st["tau_plate_total_Pa"]["mean"]
+            assert row[f"stage{st['index']}_tau_xz_total_Pa_sem"] == st["tau_xz_total_Pa"]["sem"]

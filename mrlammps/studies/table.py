@@ -82,6 +82,11 @@ def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd
             for name, value in (s.get("startup") or {}).items():  # steady runs' start-up overshoot
                 if name.startswith(("startup_", "overshoot")):
                     row[name] = value
+            for st in s.get("stages") or []:  # staged runs: each stage's mean stress (second half of the stage)
+                for column in ("tau_plate_total_Pa", "tau_xz_total_Pa"):
+                    if column in st:
+                        row[f"stage{st['index']}_{column}"] = st[column]["mean"]
+                        row[f"stage{st['index']}_{column}_sem"] = st[column]["sem"]
             creep = s.get("creep") or {}  # stress-controlled runs: the state and the apparent viscosity
             for name in ("state", "mean_rate_per_s", "rate_sem_per_s", "apparent_viscosity_Pa_s", "window_strain"):
                 if name in creep:
