@@ -441,3 +441,19 @@ def test_magnetic_asymmetry_of_a_tilted_dimer():
     shifted = pos - [[0, 0, 0], [3.0, 0.0, 12.0]]
     np.testing.assert_allclose(an.magnetic_asymmetry_per_atom(shifted + [0, 0, 0], mom, box, "point", 3.0, False),
                                [asym, asym], rtol=1e-9)
+
+
+def test_analyze_a_frame_tilted_near_the_flip_in_a_narrow_box(tmp_path):
+    """N = 130 at 10 vol%: a box of 8.8 d, just wide enough for the 4 d dipole cut-off upright;
+    tilted by half its length (the frame at strain 0.5, before the flip) it is 7.9 d wide. The
+    frame's magnetic energy then sums pairs to half that width, and the summary says so."""
+    from mrlammps.scene.load import load_scene
+    from mrlammps.simulate import run_scene
+
+    scene = load_scene(None, ["system.n_particles=130", "field.H_kA_per_m=171", "run.time_s=0.005",
+                              "run.dump_frames=10"])
+    assert run_scene(scene, tmp_path / "run").ok
+    frames = an.analyze_run(tmp_path / "run", plot=False)
+    assert len(frames) == 11 and frames["magnetic_energy_per_particle_J"].notna().all()
+    summary = json.loads((tmp_path / "run" / "structure_summary.json").read_text())
+    assert "sums pairs to 3.9" in summary["energy_cutoff_note"]

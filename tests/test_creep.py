@@ -121,6 +121,8 @@ def test_a_continued_creep_run_is_the_uninterrupted_one(tmp_path):
     (["shear.mode=\"stress\"", "shear.stress_Pa=50.0", "shear.rate_per_s=100"],
      "shear.stress_Pa / fluid.viscosity_Pa_s = 500 1/s (the rate without particles) exceeds shear.rate_per_s = 100"),
     (["shear.mode=\"stress\"", "shear.stress_Pa=-1.0"], "shear.stress_Pa = -1.0"),
+    (["shear.mode=\"stress\"", "shear.stress_Pa=5.0", "field.H_kA_per_m=171", "run.sample_every_steps=500"],
+     "run.sample_every_steps = 500: with shear.mode = 'stress' the controller needs a sample every"),
 ])
 def test_bad_stress_input_is_one_line(capsys, sets, message):
     code = main(["validate", *[arg for s in sets for arg in ("--set", s)]])

@@ -19,6 +19,7 @@ from mrlammps.cli.main import main
 from mrlammps.deck.build import build_deck
 from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.scene.load import load_scene
+from mrlammps.scene.stages import Stage
 from mrlammps.simulate import continue_run, run_scene
 
 SMALL = """
@@ -202,6 +203,11 @@ def test_the_standalone_deck_runs_the_stages(tmp_path):
     ("[[stages]]\nduration_s = 0.001\n[[stages]]\nduration_s = 0.0010000003\n", "",
      "the durations have no common interval"),
     ("[[stages]]\nduration_s = -0.001\n", "", "stages.0.duration_s = -0.001"),
+    ("[[stages]]\nduration_s = true\n", "", "stages.0.duration_s = True"),
+    ('[[stages]]\nduration_s = "0.01"\n', "", "stages.0.duration_s = '0.01'"),
+    ("[[stages]]\nduration_s = 0.02\n[[stages]]\nduration_s = 0.0005\n", "",
+     "stages.1.duration_s = 0.0005 s holds 10 samples, fewer than the 16"),
+    ("[[stages]]\nduration_s = 0.02\n[[stages]]\nduration_s = 0.020001\n", "", "above 4000"),
     ("[[stages]]\nduration_s = 0.001\nrate = 5\n", "", "stages.0.rate"),
 ])
 def test_what_a_staged_run_cannot_do_is_one_line(tmp_path, capsys, stages, extra, message):
@@ -297,3 +303,30 @@ def test_a_sweep_of_staged_runs_tabulates_each_stage(tmp_path, capsys):
         for st in stages:
             assert row[f"stage{st['index']}_tau_plate_total_Pa"] == st["tau_plate_total_Pa"]["mean"]
             assert row[f"stage{st['index']}_tau_xz_total_Pa_sem"] == st["tau_xz_total_Pa"]["sem"]
+
+
+def test_a_polydisperse_staged_run_states_the_mean_moments_zeeman_energy():
+    """Rate stages are allowed with unequal spheres: the Zeeman energy per particle is that of
+    the mean moment (<d^3>), as in the same run without stages."""
+    from mrlammps.deck.physics.dipoles import Dipoles
+    from mrlammps.model.derived import zeeman_energy_J
+
+    sets = ['material.size_distribution = {kind = "bidisperse", diameters_m = [200e-9, 500e-9], '
+            'number_fractions = [0.7, 0.3]}', "system.n_particles = 300", "field.H_kA_per_m = 171.0"]
+    plain = load_scene(None, sets)
+    staged = plain.model_copy(update={"stages": [Stage(duration_s=0.001), Stage(duration_s=0.001, rate_per_s=0.0)]})
+    deck = build_deck(plain, "/nonexistent/mrlammps_plugin.so")
+    dipoles = next(c for c in deck.physics if isinstance(c, Dipoles))
+    staged_dipoles = Dipoles(staged, deck.derived, deck.every_steps)
+    want = zeeman_energy_J(deck.derived.mean_moment, 171.0)
+    assert dipoles._zeeman_J(0) == pytest.approx(want, rel=1e-12)
+    assert staged_dipoles._zeeman_J(1) == pytest.approx(want, rel=1e-12)
+
+
+def test_no_single_mason_number_for_a_staged_run(staged_run):
+    _, run, _ = staged_run
+    assert run.summary["mason_number"] is None
+    stages = run.summary["stages"]
+    assert stages[1]["mason_number"] is None  # no field: no magnetic force scale
+    assert stages[2]["mason_number"] == 0.0  # at rest
+    assert stages[0]["mason_number"] > 0

@@ -140,7 +140,9 @@ def cutoff_table(run_dir: str | Path, *, frames: int = 5, cutoffs_d=(2.0, 3.0, 4
         mom = data[:, [col["mux"], col["muy"], col["muz"]]]
         # below half the box's narrowest width, with MDAnalysis's margin (model.kernels.pairs_in_box)
         usable = [rc for rc in cutoffs_d if rc * (1 + 1e-4) < half_width(box)]
-        reference = dipole_sums(pos, mom, box, lower, method="ewald")
+        # the real-space split does not change the Ewald sum; it only has to fit the frame
+        reference = dipole_sums(pos, mom, box, lower, method="ewald",
+                                cutoff_d=min(EWALD_REAL_CUTOFF_D, 0.99 * half_width(box)))
         volume = box[0] * box[1] * box[2]
         longest = stress.native_dipole_tensor("cut", pos - lower, mom, box, max(usable), volume)
         # the net moment across the field per sphere, in units of the mean moment: where it is not

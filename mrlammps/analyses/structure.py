@@ -65,6 +65,7 @@ the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the
 
 from __future__ import annotations
 
+import math
 import warnings
 from pathlib import Path
 
@@ -79,8 +80,8 @@ from scipy.sparse.csgraph import breadth_first_order, connected_components
 from mrlammps.analyses.dumps import dump_frame_count, iter_frames, open_dump, step_dt_s, step_times_s, truncation_note
 from mrlammps.analyses.plots import subplots
 from mrlammps.model.derived import in_field, moment_magnitude, multibody_correction, zeeman_energy_J
-from mrlammps.scene.stages import Protocol
 from mrlammps.model.kernels import (
+    box_dimensions,
     min_image,
     pairs_in_box,
     pairs_within,
@@ -90,6 +91,7 @@ from mrlammps.model.kernels import (
 )
 from mrlammps.record.files import DUMP_FILE, STRUCTURE_PLOT_FILE
 from mrlammps.record.run_record import RunRecord, read_structure_summary
+from mrlammps.scene.stages import Protocol
 
 CLASSES = ("single", "chain", "thick_chain", "plate", "compact", "network")
 ELONGATED = 4.0
@@ -584,6 +586,8 @@ def plate_stress_per_atom(columns: list[str], data: np.ndarray, box_lines, step:
             box = box[:4] + (box[4] - strain_per_step * box[2],) + box[5:]
         pos = data[:, [col["x"], col["y"], col["z"]]] - lo
         mom = data[:, [col["mux"], col["muy"], col["muz"]]]
+        if scene.dipole.cutoff_d * (1 + 1e-4) >= max_rdf_range(box_dimensions(*box)):
+            return None  # a frame tilted near the flip, narrower than twice the cut-off: no minimum image
         out -= magnetic_asymmetry_per_atom(pos, mom, box, scene.dipole.style, scene.dipole.cutoff_d,
                                            scene.field.multibody_correction)
     return out
@@ -666,6 +670,7 @@ class StructureAnalysis(AnalysisBase):
         self._scene = record.scene
         if self.energy_cutoff is None:
             self.energy_cutoff = float(self._scene.dipole.cutoff_d)
+        self._energy_cut_clamped = None  # the shortest cut-off a tilted frame's width allowed
         self._contributions = record.contributions
         self._units = record.units
         self._time_of = step_times_s(self.run_dir)
@@ -699,7 +704,12 @@ class StructureAnalysis(AnalysisBase):
         keep_g = ts.frame in self._keep_g
         # g(r) only where r_max fits the box (as below): else it would widen the search past it
         fits = self.r_max <= max_rdf_range(dims) + 1e-9
-        cut = max(1.0 + self.tol, self.energy_cutoff, self.r_max if keep_g and fits else 0.0)
+        # the energy's pairs within the run's cut-off, or within half the box's narrowest width
+        # where a frame tilted near the flip is narrower (noted in the summary)
+        energy_cut = min(self.energy_cutoff, max_rdf_range(dims) * (1 - 1e-6))
+        if energy_cut < self.energy_cutoff:
+            self._energy_cut_clamped = min(self._energy_cut_clamped or math.inf, energy_cut)
+        cut = max(1.0 + self.tol, energy_cut, self.r_max if keep_g and fits else 0.0)
         pairs, dr = pairs_within(pos, dims, cut)  # one neighbour search for contacts, energy and g(r)
         near = np.einsum("pa,pa->p", dr, dr) < (1.0 + self.tol) ** 2 * 1.0000001
         fc = frame_clusters(pos, dims, self.tol, pairs[near], dr[near])
@@ -709,7 +719,7 @@ class StructureAnalysis(AnalysisBase):
         if "c_atom_stress[5]" in ts.data:
             row.update(self._class_stresses(ts, st, fc["clusters"]["class"][fc["labels"]]))
         if all(k in ts.data for k in ("mux", "muy", "muz")):
-            e = dipole_energy_per_particle(pos, frame_moments(ts), dims, self.energy_cutoff, 0.0, pairs, dr)
+            e = dipole_energy_per_particle(pos, frame_moments(ts), dims, energy_cut, 0.0, pairs, dr)
             row["magnetic_pair_energy_per_particle_J"] = e * self._units.energy_J
             row["magnetic_energy_per_particle_J"] = e * self._units.energy_J + self._zeeman_at(row["time_s"])
         self._rows.append(row)
@@ -766,6 +776,9 @@ class StructureAnalysis(AnalysisBase):
                            "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
             "definitions": DEFINITIONS,
             "energy_cutoff_d": self.energy_cutoff,
+            **({"energy_cutoff_note": f"frames tilted near the box flip are narrower than twice the cut-off: their "
+                                      f"magnetic energy sums pairs to {self._energy_cut_clamped:.4g} d"}
+               if self._energy_cut_clamped is not None else {}),
             "dip_distribution": {"edges_deg": list(DIP_BINS),
                                  "clusters": list(np.histogram(dips, DIP_BINS)[0].astype(float)),
                                  "particles": list(np.histogram(dips, DIP_BINS, weights=dip_w)[0])},

@@ -288,6 +288,20 @@ def control_interval_s(scene: Scene, dv: Derived) -> float | None:
     return CONTROL_FRACTION * scene.fluid.viscosity_Pa_s * dv.d**2 / dv.F0
 
 
+def control_problem(scene: Scene, dv: Derived, dt_s: float) -> str | None:
+    """A stress-controlled scene whose run.sample_every_steps is longer than the controller's
+    interval (control_interval_s), or None."""
+    control = control_interval_s(scene, dv)
+    if control is None or scene.run.sample_every_steps is None:
+        return None
+    longest = max(1, math.floor(control / dt_s))
+    if scene.run.sample_every_steps <= longest:
+        return None
+    return (f"run.sample_every_steps = {scene.run.sample_every_steps}: with shear.mode = 'stress' the controller "
+            f"needs a sample every {control:.3g} s at most (0.1 eta d^2 / F0, for its stability), {longest} steps of "
+            f"{dt_s:.3g} s: allowed range [1, {longest}], or unset it")
+
+
 def stage_sample_interval_s(scene: Scene) -> float:
     """A staged run's sample interval: the longest one of at most run.time_s / TARGET_SAMPLES
     that divides every stage's duration, so that every stage starts on a sample."""
@@ -329,7 +343,10 @@ def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> t
     if scene.stages:  # dt divides the sample grid, which divides every stage (staged_timestep)
         sample_every = max(1, round(stage_sample_interval_s(scene) / dt_s))
     control = control_interval_s(scene, derive(scene))
-    if control is not None and scene.run.sample_every_steps is None:
+    if control is not None:
+        problem = control_problem(scene, derive(scene), dt_s)
+        if problem:
+            raise DeckError(problem)
         sample_every = max(1, min(sample_every, math.floor(control / dt_s)))
     if scene.shear.oscillatory:  # dt divides the sample interval (oscillatory_timestep)
         interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
@@ -491,6 +508,9 @@ def deck_problems(scene: Scene, dv: Derived | None = None, *, positions_given: b
     if problems:
         return problems
     ts = choose_timestep(scene, dv)
+    problem = control_problem(scene, dv, ts.dt_s)
+    if problem:
+        problems.append(problem)
     steps = scene.run.time_s / ts.dt_s
     if not math.isfinite(steps) or steps > MAX_TOTAL_STEPS:
         problems.append(

@@ -17,7 +17,7 @@ from mrlammps.deck.physics.vdw import VanDerWaals
 from mrlammps.engine.environment import describe_environment, package_source
 from mrlammps.engine.plugin.build import plugin_provenance
 from mrlammps.engine.run import RunOutcome
-from mrlammps.model.derived import mason_number
+from mrlammps.model.derived import in_field, mason_number
 from mrlammps.model.units import Units
 from mrlammps.record.files import (
     DECK_FILE,
@@ -48,7 +48,9 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
         "error": outcome.error,
         "scene": scene.name,
         "scene_hash": scene.content_hash(),
-        "mason_number": mason_number(scene),  # docs/model.md, "Mason number"
+        # docs/model.md, "Mason number"; of no single rate in a staged or stress-controlled run (its
+        # stages and its creep section state theirs)
+        "mason_number": None if scene.stages or scene.shear.stress_controlled else mason_number(scene),
         **({"size_distribution": scene.sizes.describe()} if scene.sizes is not None else {}),
         "contributions": deck.contributions,
         "headline": headline(stats) if reached >= scene.average_from else {},
@@ -117,7 +119,9 @@ def creep_statistics(scene: Scene, frame: pd.DataFrame) -> dict[str, Any]:
              else "flowing" if max(m.mean - half, rates.min()) > threshold else "undecided")
     out.update(mean_rate_per_s=m.mean, rate_sem_per_s=m.sem, rate_ci95_halfwidth_per_s=m.ci95_halfwidth,
                window_strain=float(window["strain"].iloc[-1] - window["strain"].iloc[0]),
-               apparent_viscosity_Pa_s=sigma / m.mean if m.mean > 0 else math.inf, state=state)
+               apparent_viscosity_Pa_s=sigma / m.mean if m.mean > 0 else math.inf, state=state,
+               mason_number=mason_number(scene.model_copy(update={"shear": scene.shear.model_copy(
+                   update={"rate_per_s": m.mean})})) if m.mean > 0 else None)
     return out
 
 
@@ -132,13 +136,17 @@ def stage_statistics(scene: Scene, frame: pd.DataFrame) -> list[dict[str, Any]]:
         window = [0.5 * (start + end), end]
         rows = frame[(frame["time_s"] >= window[0] * (1 - 1e-12)) & (frame["time_s"] <= end * (1 + 1e-12))] \
             if not frame.empty else frame
+        stage_scene = in_field(scene, protocol.field_of(i))
+        stage_scene = stage_scene.model_copy(update={"shear": scene.shear.model_copy(
+            update={"rate_per_s": protocol.rate_of(i)})})
         entry = {"index": i, "start_s": start, "end_s": end, "rate_per_s": protocol.rate_of(i),
-                 "H_kA_per_m": protocol.field_of(i), "window_s": window, "n_samples": int(len(rows))}
+                 "H_kA_per_m": protocol.field_of(i), "mason_number": mason_number(stage_scene),
+                 "window_s": window, "n_samples": len(rows)}
         reached = not frame.empty and float(frame["time_s"].iloc[-1]) >= end * (1 - 1e-12)
         for column in STAGE_OBSERVABLES:
             if reached and column in rows:
                 m = steady_mean(rows[column].to_numpy(float))
-                entry[column] = {"mean": m.mean, "sem": m.sem, "n_eff": m.n_eff}
+                entry[column] = {"mean": m.mean, "sem": m.sem, "n_eff": m.n_eff, "trustworthy": m.trustworthy}
         out.append(entry)
     return out
 

@@ -45,7 +45,9 @@ def report(result: _RunOutcome) -> str:
         lines.append(f"stage {st['index']}: {st['start_s'] * 1e3:.4g}-{st['end_s'] * 1e3:.4g} ms at {st['rate_per_s']:g} 1/s, "
                      f"{st['H_kA_per_m']:g} kA/m: tau_plate = "
                      + (f"{means['mean']:.4g} ± {means['sem']:.2g} Pa over {st['window_s'][0] * 1e3:.4g}-"
-                        f"{st['window_s'][1] * 1e3:.4g} ms" if means else "not reached"))
+                        f"{st['window_s'][1] * 1e3:.4g} ms" + ("" if means.get("trustworthy", True) else
+                                                             f" (* {means['n_eff']:.1f} independent samples)")
+                        if means else "not reached"))
     prov = s["provenance"]
     lines.append(
         (f"{prov['steps']} steps in {prov['wall_s']:.1f} s ({prov['steps_per_s']:.0f} steps/s), " if not s.get("continued")

@@ -22,7 +22,8 @@ Scene = Any
 class Stage(BaseModel):
     """One stage: its duration, and the shear rate and field it applies (default: the scene's)."""
 
-    model_config = ConfigDict(extra="forbid")
+    # strict as every scene section (schema._Section): true or "0.01" for a number is a mistake
+    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False)
 
     duration_s: float = Field(gt=0.0, le=100.0, description="how long the stage lasts, s")
     rate_per_s: float | None = Field(
@@ -37,6 +38,7 @@ class Stage(BaseModel):
 # Stage boundaries must fall on a common sample grid: the longest interval dividing every
 # duration is searched among the shortest duration / m for m up to this.
 MAX_GRID_DIVISOR = 100_000
+MAX_SAMPLES = 10 * 400  # a finer grid than this many samples in the run is refused
 GRID_TOLERANCE = 1e-9  # of an interval: a duration this close to a whole number of intervals is one
 
 
@@ -98,10 +100,18 @@ def stage_problems(scene: Scene) -> list[str]:
         if scene.field.H_kA_per_m <= 0:
             problems.append("stages set a field, and field.H_kA_per_m = 0: set field.H_kA_per_m to the strongest "
                             "field of the stages")
-    if not problems and sample_grid_s(scene, total / 400.0) is None:
-        problems.append("stages: the durations have no common interval a sample grid could use (each stage must "
-                        "start on a sample): give durations that are whole multiples of a common interval, e.g. "
-                        "whole milliseconds")
+    if not problems:
+        grid = sample_grid_s(scene, total / 400.0)
+        if grid is None or total / grid > MAX_SAMPLES:
+            problems.append("stages: the durations have no common interval a sample grid could use (each stage must "
+                            "start on a sample" + ("" if grid is None else f"; their largest common interval "
+                                                   f"{grid:.3g} s makes {total / grid:.0f} samples, above {MAX_SAMPLES}")
+                            + "): give durations that are whole multiples of a common interval, e.g. whole milliseconds")
+        elif min(s.duration_s for s in stages) / grid < 16:
+            shortest = min(range(len(stages)), key=lambda i: stages[i].duration_s)
+            problems.append(f"stages.{shortest}.duration_s = {stages[shortest].duration_s:g} s holds "
+                            f"{stages[shortest].duration_s / grid:.0f} samples, fewer than the 16 whose second half "
+                            "gives the stage's mean an error bar: lengthen it")
     return problems
 
 

@@ -510,6 +510,12 @@ def _table(sweep_dir: Path, y: str) -> tuple[pd.DataFrame, list[str]]:
     if (done[RATE] < 0).any():
         raise FlowCurveError(f"{sweep_dir}: a negative shear rate; flow-curve rates must be > 0")
 
+    modes = {_scene_value(sweep_dir / RUNS / k, "shear", "mode") for k in done["key"]}
+    staged = any(RunRecord(sweep_dir / RUNS / k).scene_data.get("stages") for k in done["key"])
+    if "stress" in modes or staged:
+        raise FlowCurveError(f"{sweep_dir}: {'stress-controlled' if 'stress' in modes else 'staged'} runs: their "
+                             f"{RATE} is {'the cap of the controlled rate' if 'stress' in modes else 'the stages reference'}, "
+                             "not the rate the stress was measured at (a stress sweep's table has creep_mean_rate_per_s)")
     done["eta_f_Pa_s"] = [_scene_value(sweep_dir / RUNS / k, "fluid", "viscosity_Pa_s") for k in done["key"]]
     # the rule of every aggregation (split_runs): fields zipped with the rate (run.time_s =
     # strain / rate) move along the curve, seeds are averaged, every other varying field is a curve

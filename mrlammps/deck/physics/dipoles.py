@@ -131,7 +131,9 @@ class Dipoles(Contribution):
         if not protocol.staged:
             return zeeman_energy_J(self.dv.mean_moment, self.scene.field.H_kA_per_m)
         H = protocol.field_of(stage)
-        return zeeman_energy_J(moment_magnitude(in_field(self.scene, H)) * self.dv.volume_particle, H)
+        reference = moment_magnitude(self.scene)
+        ratio = moment_magnitude(in_field(self.scene, H)) / reference if reference > 0 else 0.0
+        return zeeman_energy_J(self.dv.mean_moment * ratio, H)  # the mean moment (polydisperse: <d^3>)
 
 
 INDUCTION_TABLE_FILE = "induction.table"
