@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from mrlammps.cli.main import main
+from run_helpers import StopAt, dump_tilts, folded_tilt
 from mrlammps.deck.build import build_deck
 from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.scene.load import load_scene
@@ -19,15 +20,6 @@ from mrlammps.simulate import continue_run, run_scene
 
 FIELD = ["system.n_particles=100", "dipole.cutoff_d=3.0", "field.H_kA_per_m=171", "shear.mode=\"stress\"",
          "run.dump_frames=0"]
-
-
-def dump_tilts(path) -> dict[int, float]:
-    out = {}
-    for block in path.read_text().split("ITEM: TIMESTEP\n")[1:]:
-        lines = block.splitlines()
-        box = next(k for k, line in enumerate(lines) if line.startswith("ITEM: BOX BOUNDS"))
-        out[int(lines[0])] = float(lines[box + 2].split()[2])
-    return out
 
 
 def test_without_particle_forces_the_rate_is_the_newtonian_one_and_the_box_follows(tmp_path):
@@ -53,8 +45,7 @@ def test_without_particle_forces_the_rate_is_the_newtonian_one_and_the_box_follo
     checked = 0
     for step, tilt in tilts.items():
         if step in strain_at:
-            want = strain_at[step] * edge
-            want -= edge * round(want / edge)
+            want = folded_tilt(strain_at[step], edge)
             assert tilt == pytest.approx(want, abs=1e-9 * edge)
             checked += 1
     assert checked >= 8
@@ -93,19 +84,9 @@ def test_in_the_field_a_small_stress_creeps_to_a_stop_and_a_large_one_flows(cree
 def test_a_continued_creep_run_is_the_uninterrupted_one(tmp_path):
     scene = load_scene(None, FIELD + ["shear.stress_Pa=30.0", "shear.rate_per_s=301", "run.time_s=0.002"])
 
-    class StopAt:
-        calls = 0
-
-        @property
-        def requested(self):
-            self.calls += 1
-            return self.calls >= 300
-
-        def ask(self, signum=None):
-            pass
 
     whole = run_scene(scene, tmp_path / "whole")
-    part = run_scene(scene, tmp_path / "part", stop=StopAt())
+    part = run_scene(scene, tmp_path / "part", stop=StopAt(300))
     assert part.summary["status"] == "interrupted"
     cont = continue_run(tmp_path / "part", time_s=scene.run.time_s)
     a, b = whole.timeseries, cont.timeseries

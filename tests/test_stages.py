@@ -16,6 +16,7 @@ import pandas as pd
 import pytest
 
 from mrlammps.cli.main import main
+from run_helpers import StopAt, dump_tilts, folded_tilt
 from mrlammps.deck.build import build_deck
 from mrlammps.engine.plugin.build import resolve_plugin
 from mrlammps.scene.load import load_scene
@@ -56,16 +57,6 @@ def write_scene(tmp_path, text: str, name: str = "staged", frames: int = 0):
     return path
 
 
-def dump_tilts(path) -> dict[int, float]:
-    """The xz tilt of each dump frame, by step (ITEM: BOX BOUNDS xy xz yz, second line)."""
-    out = {}
-    for block in path.read_text().split("ITEM: TIMESTEP\n")[1:]:
-        lines = block.splitlines()
-        box = next(k for k, line in enumerate(lines) if line.startswith("ITEM: BOX BOUNDS"))
-        out[int(lines[0])] = float(lines[box + 2].split()[2])
-    return out
-
-
 @pytest.fixture(scope="module")
 def staged_run(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("stages")
@@ -99,8 +90,7 @@ def test_each_stage_starts_on_a_sample_and_the_tilt_follows_the_rates(staged_run
     checked = 0
     for step, tilt in tilts.items():
         if step in strain_at_step:
-            want = strain_at_step[step] * edge
-            want -= edge * round(want / edge)
+            want = folded_tilt(strain_at_step[step], edge)
             assert tilt == pytest.approx(want, abs=1e-9 * edge), step
             checked += 1
     assert checked >= 10
@@ -232,19 +222,9 @@ def test_run_time_disagreeing_with_the_stages_is_refused(tmp_path, capsys):
 def test_a_staged_run_continues_to_its_end_not_beyond(tmp_path, capsys):
     scene = load_scene(write_scene(tmp_path, STEPS))
 
-    class StopAt:  # asks the run to stop at its 300th sample (4.8 ms: in the field-off stage)
-        calls = 0
-
-        @property
-        def requested(self):
-            self.calls += 1
-            return self.calls >= 300
-
-        def ask(self, signum=None):
-            pass
 
     whole = run_scene(scene, tmp_path / "whole")
-    part = run_scene(scene, tmp_path / "part", stop=StopAt())
+    part = run_scene(scene, tmp_path / "part", stop=StopAt(300))
     assert part.summary["status"] == "interrupted"
     cont = continue_run(tmp_path / "part", time_s=scene.run.time_s)
     assert cont.ok

@@ -25,6 +25,8 @@ import pandas as pd
 
 from mrlammps.analyses.dumps import iter_frames
 from mrlammps.analyses.structure import dump_box
+from mrlammps.deck.physics.base import lammps_number
+from mrlammps.deck.rendering import macros
 from mrlammps.engine.lammps_loader import lammps_module, new_instance
 from mrlammps.model import stress
 from mrlammps.record.files import DUMP_FILE
@@ -61,18 +63,13 @@ def dipole_sums(positions, moments, box: tuple, lower=(0.0, 0.0, 0.0), *, method
         raise ValueError(f"cutoff_d = {cutoff_d:g} must be below half the box ({half:.4g} d, its narrowest width)")
     lo = [float(v) for v in lower]
     lx, ly, lz, xy, xz, yz = (float(v) for v in box)
+    commands, num = macros("long_range.lmp.j2"), lammps_number
     mod = lammps_module()
     LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR = mod.LMP_STYLE_GLOBAL, mod.LMP_TYPE_VECTOR
     lmp = new_instance(log=None, screen=False)
     try:
-        lmp.commands_string(f"""
-units           lj
-atom_style      hybrid sphere dipole
-atom_modify     map array
-boundary        p p p
-region          box prism {lo[0]!r} {lo[0] + lx!r} {lo[1]!r} {lo[1] + ly!r} {lo[2]!r} {lo[2] + lz!r} {xy!r} {xz!r} {yz!r} units box
-create_box      1 box
-""")
+        lmp.commands_string(str(commands.frame_box(
+            [num(v) for v in lo], [num(lo[0] + lx), num(lo[1] + ly), num(lo[2] + lz)], [num(xy), num(xz), num(yz)])))
         n = len(positions)
         lmp.create_atoms(n, list(range(1, n + 1)), [1] * n, positions.ravel().tolist())
         if lmp.get_natoms() != n:
@@ -81,27 +78,12 @@ create_box      1 box
         ids = lmp.numpy.extract_atom("id")
         mu[:n, :3] = moments[ids[:n] - 1]
         mu[:n, 3] = np.linalg.norm(moments[ids[:n] - 1], axis=1)
-        lmp.commands_string("set group all diameter 1.0\nset group all charge 0.0\nset group all density 1.0")
-        cutoff_d = float(cutoff_d)
-        pair = {
-            # the dispersion flag "cut" with epsilon 0 is no LJ at all ("off" makes ewald/disp refuse the pair)
-            "ewald": f"pair_style lj/long/dipole/long cut long {cutoff_d!r}\npair_coeff * * 0.0 1.0\n"
-                     f"kspace_style ewald/disp {accuracy!r}",
-            "cut": f"pair_style lj/cut/dipole/cut 1.0 {cutoff_d!r}\npair_coeff * * 0.0 1.0",
-            "sf": f"pair_style lj/sf/dipole/sf 1.0 {cutoff_d!r}\npair_coeff * * 0.0 1.0",
-        }[method]
-        lmp.commands_string(pair + """
-neighbor        0.3 bin
-compute         w all pressure NULL virial
-thermo_style    custom step pe c_w[5]
-thermo_modify   norm yes
-run             0 post no
-""")
+        lmp.commands_string(str(commands.dipole_sums(method, num(float(cutoff_d)), num(accuracy))))
         energy = float(lmp.get_thermo("pe"))
         # W_xz / V: the pressure vector is xx yy zz xy xz yz (no kinetic part: the velocities are 0)
         pxz = float(lmp.numpy.extract_compute("w", LMP_STYLE_GLOBAL, LMP_TYPE_VECTOR)[4])
         start = time.perf_counter()
-        lmp.command(f"run {TIMED_EVALUATIONS} pre no post no")
+        lmp.command(str(commands.timed_run(TIMED_EVALUATIONS)))
         seconds = (time.perf_counter() - start) / TIMED_EVALUATIONS
     finally:
         lmp.close()

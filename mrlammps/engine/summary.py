@@ -17,7 +17,7 @@ from mrlammps.deck.physics.vdw import VanDerWaals
 from mrlammps.engine.environment import describe_environment, package_source
 from mrlammps.engine.plugin.build import plugin_provenance
 from mrlammps.engine.run import RunOutcome
-from mrlammps.model.derived import in_field, mason_number
+from mrlammps.model.derived import at_rate, in_field, mason_number
 from mrlammps.model.units import Units
 from mrlammps.record.files import (
     DECK_FILE,
@@ -120,8 +120,7 @@ def creep_statistics(scene: Scene, frame: pd.DataFrame) -> dict[str, Any]:
     out.update(mean_rate_per_s=m.mean, rate_sem_per_s=m.sem, rate_ci95_halfwidth_per_s=m.ci95_halfwidth,
                window_strain=float(window["strain"].iloc[-1] - window["strain"].iloc[0]),
                apparent_viscosity_Pa_s=sigma / m.mean if m.mean > 0 else math.inf, state=state,
-               mason_number=mason_number(scene.model_copy(update={"shear": scene.shear.model_copy(
-                   update={"rate_per_s": m.mean})})) if m.mean > 0 else None)
+               mason_number=mason_number(at_rate(scene, m.mean)) if m.mean > 0 else None)
     return out
 
 
@@ -136,9 +135,7 @@ def stage_statistics(scene: Scene, frame: pd.DataFrame) -> list[dict[str, Any]]:
         window = [0.5 * (start + end), end]
         rows = frame[(frame["time_s"] >= window[0] * (1 - 1e-12)) & (frame["time_s"] <= end * (1 + 1e-12))] \
             if not frame.empty else frame
-        stage_scene = in_field(scene, protocol.field_of(i))
-        stage_scene = stage_scene.model_copy(update={"shear": scene.shear.model_copy(
-            update={"rate_per_s": protocol.rate_of(i)})})
+        stage_scene = at_rate(in_field(scene, protocol.field_of(i)), protocol.rate_of(i))
         entry = {"index": i, "start_s": start, "end_s": end, "rate_per_s": protocol.rate_of(i),
                  "H_kA_per_m": protocol.field_of(i), "mason_number": mason_number(stage_scene),
                  "window_s": window, "n_samples": len(rows)}

@@ -185,6 +185,12 @@ def in_field(scene: Scene, H_kA_per_m: float) -> Scene:
     return scene.model_copy(update={"field": scene.field.model_copy(update={"H_kA_per_m": H_kA_per_m})})
 
 
+def at_rate(scene: Scene, rate_per_s: float) -> Scene:
+    """``scene`` at another shear rate (a stage's, or a stress-controlled run's mean rate),
+    not validated again."""
+    return scene.model_copy(update={"shear": scene.shear.model_copy(update={"rate_per_s": rate_per_s})})
+
+
 def moment_magnitude(scene: Scene) -> float:
     """Magnetization |M| (A/m) of the scene's law (field.magnetization) in the external field
     H (mrlammps/model/magnetization.py): the moment of a sphere in the uniform field is M V_p."""
