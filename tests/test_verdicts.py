@@ -205,6 +205,20 @@ def test_a_monotonic_curve_has_no_interior_optimum():
     assert not loc.interior and math.isnan(loc.x) and loc.p_interior == 0.0
 
 
+def test_an_optimum_from_single_runs_has_a_position_but_no_interval():
+    # one run per mu (the paper's own data, or a chunk before its second seed): the vertex is
+    # known, its scatter is not; the interval is unknown (nan), never a zero-width one
+    loc, draws = v.locate_optimum(MUS, [[1000 - 100 * (mu - 2.3) ** 2] for mu in MUS])
+    assert loc.interior and loc.x == pytest.approx(2.3, abs=0.05)
+    assert math.isnan(loc.lower) and math.isnan(loc.upper) and math.isnan(loc.p_interior)
+    assert np.isnan(draws).all()
+    # one condition with two seeds is enough to scale the others' scatter
+    mixed = [[1000 - 100 * (mu - 2.3) ** 2] for mu in MUS]
+    mixed[0] = [mixed[0][0] * 0.99, mixed[0][0] * 1.01]
+    loc, _ = v.locate_optimum(MUS, mixed)
+    assert loc.lower < loc.x < loc.upper and loc.p_interior > 0.5
+
+
 def test_the_move_of_an_optimum_between_two_curves():
     a = [1000 - 100 * (mu - 2.0) ** 2 + np.array([-1.0, 0.0, 1.0]) for mu in MUS]
     b = [1000 - 100 * (mu - 3.0) ** 2 + np.array([-1.0, 0.0, 1.0]) for mu in MUS]

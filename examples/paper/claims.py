@@ -374,10 +374,12 @@ def claim_optimum(g: pd.DataFrame, component: str, margin: float = STRONG, fall:
     above = {k: v for k, v in groups.items() if k >= left - EPS}  # where the paper's optimum would be
     if len(above) >= 3:
         loc, _ = locate_optimum(list(above), list(above.values()))
+        resampled = (f"interior in {100 * loc.p_interior:.0f} % of resamples" if math.isfinite(loc.p_interior)
+                     else "no interval: one seed per mu")
         parts.append(f"over mu >= {left:g} the largest mean is at mu {max(above, key=lambda k: above[k].mean()):g}; " + (
-            f"parabola vertex mu {loc.x:.3g}, 95 % over seed resamples {loc.lower:.3g}-{loc.upper:.3g}, "
-            f"interior in {100 * loc.p_interior:.0f} % of resamples" if loc.interior else
-            f"at the grid's end (interior in {100 * loc.p_interior:.0f} % of resamples)"))
+            (f"parabola vertex mu {loc.x:.3g}, 95 % over seed resamples {loc.lower:.3g}-{loc.upper:.3g}, {resampled}"
+             if math.isfinite(loc.lower) else f"parabola vertex mu {loc.x:.3g}, {resampled}") if loc.interior else
+            f"at the grid's end ({resampled})"))
     if len(groups) >= 3 and left < PAPER_WINDOW[0] and right > PAPER_WINDOW[1]:
         flat, measured, grid = single_run_odds(groups, margin, left, right, PAPER_WINDOW, fall)
         parts.append(f"one run per mu (mu {'/'.join(f'{m:g}' for m in grid)}) shows such an optimum by "

@@ -253,12 +253,13 @@ def _resampled_means(groups: Sequence[np.ndarray], n_boot: int, rng: np.random.G
     conditions' seeds), the deviations (value / mean - 1) scaled by sqrt(n / (n - 1)) to undo
     their shrinkage about a sample mean: a residual bootstrap that assumes the relative
     scatter is the same at every condition, and has far more than 10 distinct resamples."""
+    if not any(len(v) > 1 for v in groups):  # no condition has two seeds: the scatter is unknown, not zero
+        return np.full((n_boot, len(groups)), np.nan)
     if method == "seeds":
         cols = [v[rng.integers(0, len(v), size=(n_boot, len(v)))].mean(axis=1) for v in groups]
         return np.column_stack(cols)
-    deviations = np.concatenate([(v / v.mean() - 1) * math.sqrt(len(v) / (len(v) - 1)) for v in groups if len(v) > 1])
-    if not len(deviations):
-        deviations = np.zeros(1)
+    replicated = [(v / v.mean() - 1) * math.sqrt(len(v) / (len(v) - 1)) for v in groups if len(v) > 1]
+    deviations = np.concatenate(replicated)
     cols = [v.mean() * (1 + deviations[rng.integers(0, len(deviations), size=(n_boot, len(v)))].mean(axis=1))
             for v in groups]
     return np.column_stack(cols)
@@ -287,8 +288,9 @@ def locate_optimum(x: Sequence[float], groups: Sequence[Sequence[float]], n_boot
     inner = draws[np.isfinite(draws)]
     q = (1 - level) / 2
     lo, hi = (np.quantile(inner, [q, 1 - q]) if len(inner) else (math.nan, math.nan))
-    return (OptimumLocation(x_opt, bool(math.isfinite(x_opt)), float(lo), float(hi), level,
-                            float(len(inner) / n_boot), n_boot), draws)
+    # with one run per condition nothing was resampled: the share of interior resamples is unknown
+    p_interior = float(len(inner) / n_boot) if any(len(v) > 1 for v in vals) else math.nan
+    return OptimumLocation(x_opt, bool(math.isfinite(x_opt)), float(lo), float(hi), level, p_interior, n_boot), draws
 
 
 def optimum_shift(x_a: Sequence[float], groups_a: Sequence[Sequence[float]], x_b: Sequence[float],
