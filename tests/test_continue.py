@@ -4,7 +4,7 @@ A run of 2T and a run of T continued by T are the same run: sample for sample, t
 on one rank, with the adaptive step, dipoles every K steps, dump frames, the contact springs
 (pair mr/contact's history in the restart file), and with the normal-force cap and mutual
 induction (fix mr/induction's moments kept from the restart). An interrupted run continued to
-its planned end is the uninterrupted run; samples and frames a killed run wrote after its last
+its planned end is the uninterrupted run (also with inertial rotation, whose spins are state); samples and frames a killed run wrote after its last
 checkpoint are dropped and written again; what cannot be continued is refused in one line."""
 
 from __future__ import annotations
@@ -27,6 +27,8 @@ BASE = ["system.n_particles=60", "system.volume_fraction=0.1", "dipole.cutoff_d=
         "field.H_kA_per_m=171", "friction.mu=1.0"]
 PAPER = ["kinetics.rotation=none", "kinetics.normal_force_cap=10", "kinetics.mindlin_stiffness=capped",
          "field.mutual_induction=true"]
+# omega is state (the restart keeps it); its step is ~40x shorter: samples far enough apart for contacts to form
+INERTIAL = ["kinetics.rotation=inertial", "material.density_kg_per_m3=7870", "run.sample_every_steps=1500"]
 INTERVALS = 20  # samples of the first part
 
 
@@ -57,7 +59,7 @@ def assert_same_series(a: pd.DataFrame, b: pd.DataFrame, rel: float = 1e-9) -> N
         assert np.abs(x - y).max() <= rel * scale, (column, float(np.abs(x - y).max() / scale))
 
 
-@pytest.mark.parametrize("extra", [[], PAPER], ids=["default", "paper-cap-induction"])
+@pytest.mark.parametrize("extra", [[], PAPER, INERTIAL], ids=["default", "paper-cap-induction", "inertial-rotation"])
 def test_a_run_continued_is_the_longer_run_sample_for_sample(tmp_path, extra):
     whole = run_scene(scene(extra, 2 * INTERVALS, 10), tmp_path / "whole")
     first = run_scene(scene(extra, INTERVALS, 5), tmp_path / "part")
@@ -80,7 +82,8 @@ def test_a_run_continued_is_the_longer_run_sample_for_sample(tmp_path, extra):
     assert summary["steady_state"]["tau_plate_total_Pa"]["mean"] == pytest.approx(
         whole.summary["steady_state"]["tau_plate_total_Pa"]["mean"], rel=1e-9)
     rescene = load_scene(tmp_path / "part" / "scene.toml")
-    assert rescene.run.time_s == pytest.approx(end) and rescene.run.sample_every_steps == 40
+    assert rescene.run.time_s == pytest.approx(end)
+    assert rescene.run.sample_every_steps == scene(extra, INTERVALS, 5).run.sample_every_steps
 
 
 def test_an_interrupted_run_continued_to_its_end_is_the_uninterrupted_run(tmp_path):

@@ -24,7 +24,7 @@ from mrlammps.model.timestep import (
 )
 
 # The a-priori bounds the adaptive contact bound (from the largest overlap reached) replaces.
-CONTACT_BOUNDS = ("contact stiffness", "tangential spring with rotation")
+CONTACT_BOUNDS = ("contact stiffness", "tangential spring with rotation", "rotational inertia")
 
 
 @dataclass(frozen=True)

@@ -94,6 +94,9 @@ class Derived:
     d_min: float | None = None  # m, the smallest sphere (sets the contact and dipolar bounds)
     d_max: float | None = None  # m, the largest sphere
     mean_volume_ratio: float | None = None  # <d^3> / d^3: the mean moment over the reference one
+    # Inertial rotation only (kinetics.rotation = "inertial"): the moment of inertia of the
+    # reference sphere, m d^2 / 10 = rho pi d^5 / 60 (kg m^2); a sphere of d_i has (d_i / d)^5 of it
+    inertia: float | None = None
 
     # --- reduced (LAMMPS) numbers --------------------------------------------------
     @property
@@ -115,10 +118,17 @@ class Derived:
 
     def as_dict(self) -> dict:
         out = asdict(self)
-        for key in ("d_min", "d_max", "mean_volume_ratio"):  # equal spheres: as before
+        for key in ("d_min", "d_max", "mean_volume_ratio", "inertia"):  # equal spheres, no inertia: as before
             if out[key] is None:
                 del out[key]
         return out
+
+    def inertia_red(self) -> float:
+        """The reference sphere's moment of inertia in reduced units, I / (F_u d t_u^2) (torque
+        F_u d over angular acceleration 1 / t_u^2)."""
+        if self.inertia is None:
+            raise ValueError("no moment of inertia: only kinetics.rotation = 'inertial' has one")
+        return self.inertia / (self.force_unit * self.length_unit * self.time_unit**2)
 
     @property
     def smallest_ratio(self) -> float:
@@ -159,6 +169,8 @@ def derive(scene: Scene) -> Derived:
 
         box = box_edge_m(sizes, phi)
         poly = {"d_min": sizes.d_min_m, "d_max": sizes.d_max_m, "mean_volume_ratio": sizes.mean_volume_ratio}
+    if scene.kinetics.rotation == "inertial":
+        poly["inertia"] = m.density_kg_per_m3 * math.pi * d**5 / 60  # m d^2 / 10, m = rho pi d^3 / 6
     k_hertz = hertz_prefactor(m)
     # Contact force scale for moment-free scenes: the Hertz force at 1e-3 d overlap.
     force_unit = F0 if F0 > 0 else k_hertz * (1e-3 * d) ** 1.5

@@ -48,6 +48,14 @@ MIN_FORCE_FACTOR = 2.0
 DT_GROWTH = 1.5
 
 
+# Inertial rotation (kinetics.rotation = "inertial"): a stuck Mindlin spring k_t between two
+# spheres that turn freely is an undamped oscillator, I d omega/dt = -R k_t xi on each sphere and
+# d xi/dt = 2 R omega, of angular frequency w0 = sqrt(2 k_t R^2 / I) (= sqrt(5 k_t / m) for
+# I = m d^2 / 10). The symplectic Euler of fix mr/overdamped (omega first, then the spring with
+# the new omega) is stable for dt w0 < 2; dt w0 <= INERTIAL_SAFETY keeps 12.6 steps per period.
+INERTIAL_SAFETY = 0.5
+
+
 # Multiple time stepping chosen from the scene (dipole.every_steps = "auto"): K dipole-free
 # steps must stay within the dipolar-motion bound, i.e. K * dt <= DIPOLAR_STEP_FRACTION d xi / F0
 # (a sphere under F0 moves at most 0.01 d between two evaluations). bench/README.md measured
@@ -113,6 +121,11 @@ def timestep_bounds(scene: Scene, dv: Derived | None = None) -> dict[str, float]
     rotating = tangential_rotation_factor(scene)
     if rotating > 1.0:
         bounds["tangential spring with rotation"] = bounds["contact stiffness"] / rotating
+    mass = rotational_mass(scene, dv)
+    if mass is not None:
+        # Mindlin k_t = (2/7) F / delta at the expected force's Hertz overlap, on a pair of the smallest spheres
+        delta = (f_expected / dv.smallest_k_hertz) ** (2 / 3)
+        bounds["rotational inertia"] = inertial_bound(mass, MINDLIN_RATIO * f_expected / delta)
     if dv.F0 > 0:
         bounds["dipolar motion"] = DIPOLAR_STEP_FRACTION * dv.d * dv.drag / dv.F0 / dipolar_pair_factor(dv)
     if scene.shear.rate_per_s > 0:
@@ -150,6 +163,21 @@ def tangential_rate(scene: Scene) -> float:
     return 1.0 + 0.75 / scene.kinetics.rotational_drag_factor
 
 
+def rotational_mass(scene: Scene, dv: Derived) -> float | None:
+    """The mass of the rotational oscillator of two touching, freely turning spheres (kg),
+    I / (2 R^2) for a pair of the smallest spheres (I ~ d^5, R^2 ~ d^2): m_rot = k_t / w0^2.
+    None without inertial rotation, or without friction (no tangential spring, no torque)."""
+    if dv.inertia is None or scene.friction.mu <= 0:
+        return None
+    ratio = dv.smallest_ratio
+    return dv.inertia * ratio**5 / (2 * (dv.d * ratio / 2) ** 2)
+
+
+def inertial_bound(mass_kg: float, k_tangential: float) -> float:
+    """INERTIAL_SAFETY / w0, w0 = sqrt(k_t / m_rot) (s)."""
+    return INERTIAL_SAFETY * math.sqrt(mass_kg / max(k_tangential, 1e-300))
+
+
 @dataclass(frozen=True)
 class ContactLaw:
     """What of the contact law the adaptive step needs beyond the Hertz prefactor: the cap on
@@ -159,11 +187,12 @@ class ContactLaw:
     cap_N: float | None = None
     capped_mindlin: bool = False
     tangential_rate: float = 1.75
+    rotational_mass_kg: float | None = None  # inertial rotation: the oscillator's mass (rotational_mass)
 
 
 def contact_law(scene: Scene, dv: Derived) -> ContactLaw:
     return ContactLaw(cap_N=normal_force_cap_N(scene, dv), capped_mindlin=scene.kinetics.mindlin_stiffness == "capped",
-                      tangential_rate=tangential_rate(scene))
+                      tangential_rate=tangential_rate(scene), rotational_mass_kg=rotational_mass(scene, dv))
 
 
 def contact_bound_from_overlap(dv: Derived, max_overlap_d: float, law: ContactLaw | None = None) -> float:
@@ -187,13 +216,21 @@ def contact_bound_from_overlap(dv: Derived, max_overlap_d: float, law: ContactLa
         k_eff = 1.5 * k ** (2 / 3) * f_est ** (1 / 3)
         # the Mindlin spring, 4/21 of it, bounds the step of freely spinning spheres only
         rate = 1.0 if law is None else max(1.0, TANGENTIAL_OVER_NORMAL_STIFFNESS * law.tangential_rate)
-        return CONTACT_SAFETY * dv.smallest_drag / (k_eff * rate)
+        bound = CONTACT_SAFETY * dv.smallest_drag / (k_eff * rate)
+        if law is not None and law.rotational_mass_kg is not None:
+            # Mindlin at the Hertz overlap of f_est (k_t = (2/7) F / delta = (2/7) K sqrt(delta))
+            delta = (f_est / k) ** (2 / 3)
+            bound = min(bound, inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * f_est / delta))
+        return bound
     k_normal = 1.5 * k ** (2 / 3) * min(f_est, law.cap_N) ** (1 / 3)
     delta = max(FORCE_MARGIN ** (2 / 3) * max(max_overlap_d, 0.0) * dv.d, 1e-300)
     f_hertz = k * delta**1.5
     f_mindlin = min(f_hertz, law.cap_N) if law.capped_mindlin else f_hertz
-    k_tangential = MINDLIN_RATIO * f_mindlin / delta * law.tangential_rate
-    return CONTACT_SAFETY * dv.smallest_drag / max(k_normal, k_tangential)
+    k_mindlin = MINDLIN_RATIO * f_mindlin / delta
+    bound = CONTACT_SAFETY * dv.smallest_drag / max(k_normal, k_mindlin * law.tangential_rate)
+    if law.rotational_mass_kg is not None:
+        bound = min(bound, inertial_bound(law.rotational_mass_kg, k_mindlin))
+    return bound
 
 
 def dipole_every_steps(scene: Scene, dv: Derived | None = None) -> int:

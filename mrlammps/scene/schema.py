@@ -160,6 +160,12 @@ class Material(_Section):
         200e3, ge=0.0, le=2e6, description="saturation magnetization Ms, A/m (0: no moments, else at least 1)"
     )
     hamaker_J: float = Field(3e-20, ge=0.0, le=1e-18, description="Hamaker constant A, J (0: no vdW)")
+    # Only the inertial rotation uses a mass (kinetics.rotation = "inertial"): the overdamped
+    # kinetics has none. No default, so that no run turns with a density nobody chose.
+    density_kg_per_m3: float | None = Field(
+        None, ge=500.0, le=25000.0,
+        description="sphere density, kg/m^3 (carbonyl iron 7870, magnetite 5200), for kinetics.rotation = 'inertial'",
+    )
     size_distribution: SizeDistribution | None = Field(
         None, description="polydisperse spheres (docs/model.md, Polydispersity); unset: all of diameter_m"
     )
@@ -535,8 +541,9 @@ class Dipole(_Section):
 class Kinetics(_Section):
     """Overdamped kinetics (docs/model.md, "Kinetics and rotation")."""
 
-    rotation: Literal["overdamped", "none"] = Field(
-        "overdamped", description="overdamped: omega = gdot/2 y + T/xi_r; none: spheres never rotate"
+    rotation: Literal["overdamped", "none", "inertial"] = Field(
+        "overdamped", description="overdamped: omega = gdot/2 y + T/xi_r; none: spheres never rotate; inertial: "
+        "I d omega/dt = T with the sphere's moment of inertia and no rotational drag (material.density_kg_per_m3)"
     )
     normal_force_cap: float | None = Field(
         None, gt=0, le=1000, description="cap |F_n| <= c_cap * F^m_max (paper: 10), or unset for none"
@@ -667,10 +674,10 @@ class Scene(_Section):
                 f"dipole.style = {self.dipole.style!r} has no multibody correction; set "
                 "field.multibody_correction = false or use dipole.style = 'point'"
             )
-        if self.dipole.style != "point" and self.kinetics.rotation == "overdamped" and self.has_dipoles:
+        if self.dipole.style != "point" and self.kinetics.rotation != "none" and self.has_dipoles:
             problems.append(
                 f"dipole.style = {self.dipole.style!r} (a native LAMMPS dipole style) adds magnetic "
-                "torques to the spheres, which would spin them under rotation = 'overdamped' although "
+                f"torques to the spheres, which would spin them under rotation = {self.kinetics.rotation!r} although "
                 "the moments stay along the field (docs/model.md, Kinetics and rotation); use dipole.style = 'point' "
                 "or kinetics.rotation = 'none'"
             )
@@ -680,16 +687,24 @@ class Scene(_Section):
                 "kinetics.normal_force_cap uses the package pair mr/contact, which has no rolling or "
                 "twisting model: unset one of them"
             )
-        if self.kinetics.rotational_drag_factor != 1.0 and self.kinetics.rotation != "overdamped":
+        rotation = self.kinetics.rotation
+        if self.kinetics.rotational_drag_factor != 1.0 and rotation != "overdamped":
+            why = ("never rotate with kinetics.rotation = 'none'" if rotation == "none" else
+                   "turn without rotational drag with kinetics.rotation = 'inertial'")
             problems.append(
                 f"kinetics.rotational_drag_factor = {self.kinetics.rotational_drag_factor:g} scales the drag of "
-                "rotating spheres, which never rotate with kinetics.rotation = 'none': use rotation = "
-                "'overdamped' or unset the factor"
+                f"rotating spheres, which {why}: use rotation = 'overdamped' or unset the factor"
             )
-        if self.friction.has_resistance and self.kinetics.rotation == "none":
+        if self.friction.has_resistance and rotation != "overdamped":
+            why = "never rotate" if rotation == "none" else "have no rotational drag to damp their springs"
             problems.append(
                 "friction.rolling_mu / friction.twisting resist the relative rotation of touching "
-                "spheres, which never rotate with kinetics.rotation = 'none': use rotation = 'overdamped'"
+                f"spheres, which {why} with kinetics.rotation = {rotation!r}: use rotation = 'overdamped'"
+            )
+        if rotation == "inertial" and self.material.density_kg_per_m3 is None:
+            problems.append(
+                "kinetics.rotation = 'inertial' turns each sphere by its moment of inertia m d^2 / 10: set "
+                "material.density_kg_per_m3 (allowed 500-25000; carbonyl iron 7870, magnetite 5200)"
             )
         poly = _polydispersity_checks(self)
         if poly is not None and not isinstance(poly, float):
@@ -791,6 +806,7 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("field", "magnetization_table"): None,
     ("material", "size_distribution"): None,
     ("kinetics", "mindlin_stiffness"): "uncapped",
+    ("material", "density_kg_per_m3"): None,
 }
 
 

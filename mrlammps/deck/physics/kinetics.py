@@ -7,6 +7,7 @@ from __future__ import annotations
 from typing import Any
 
 from mrlammps.deck.physics.base import Contribution, lammps_number
+from mrlammps.model.derived import derive
 from mrlammps.scene.schema import Scene
 
 
@@ -18,7 +19,8 @@ class Kinetics(Contribution):
         self.scene, self.use_plugin = scene, use_plugin
 
     def plugin_needs(self) -> list[str]:
-        needs = ["kinetics.rotation = 'overdamped' (use 'none')"] if self.scene.kinetics.rotation == "overdamped" else []
+        rotation = self.scene.kinetics.rotation
+        needs = [f"kinetics.rotation = {rotation!r} (use 'none')"] if rotation != "none" else []
         if self.scene.material.size_distribution is not None:  # fix mr/overdamped ... scale diameter
             needs.append("material.size_distribution (the per-sphere drag 3 pi eta d_i)")
         return needs
@@ -30,6 +32,9 @@ class Kinetics(Contribution):
             "drag_rot": lammps_number(self.scene.kinetics.rotational_drag_factor / 3),
             "rotation": self.scene.kinetics.rotation,
             "drag_rot_factor": self.scene.kinetics.rotational_drag_factor,
+            # inertial rotation: m d^2 / 10 of the reference sphere in F_u d t_u^2 (docs/model.md)
+            "inertia": (lammps_number(derive(self.scene).inertia_red())
+                        if self.scene.kinetics.rotation == "inertial" else None),
         }
 
     def one_rank_reasons(self) -> list[str]:

@@ -2,7 +2,8 @@
    with multibody correction, and a compute exposing its full 3x3 virial.
 
    Styles (LAMMPS reduced units, atom_style hybrid sphere dipole):
-     fix ID group mr/overdamped XI XIR ROT [xz_rate v_NAME]   ROT = overdamped | none
+     fix ID group mr/overdamped XI XIR ROT [xz_rate v_NAME] [scale diameter] [inertia I]
+                                                     ROT = overdamped | none | inertial
      pair_style mr/dipole CUTOFF [every K] [inner F] K = 1..100 (multiple time stepping)
      pair_coeff * * CM [CUTOFF]                      CM = 0 | 1
      compute ID all mr/dipole/virial                 global vector of 9
@@ -48,7 +49,14 @@ using namespace FixConst;
 namespace {
 
 /* ======================================================================
-   fix mr/overdamped XI XIR ROT [xz_rate v_NAME] [scale diameter]
+   fix mr/overdamped XI XIR ROT [xz_rate v_NAME] [scale diameter] [inertia I]
+
+   ROT: overdamped, omega = omega_flow + torque / xi_r; none, omega = 0; inertial (needs
+   inertia I, the moment of inertia of a sphere of diameter 1), I d omega/dt = torque with no
+   rotational drag and no coupling to the flow's vorticity (what fix nve/sphere beside a
+   translational fix viscous gives), by symplectic Euler: omega += dt torque / I each step
+   before the atoms move, so the contact history of the next force evaluation integrates the
+   new omega. With scale diameter sphere i has I d_i^5.
 
    scale diameter (polydisperse spheres): XI and XIR are the drags of a sphere
    of diameter 1 (the reduced length); sphere i of diameter d_i = 2 radius_i
@@ -69,7 +77,8 @@ class FixMrOverdamped : public Fix {
   FixMrOverdamped(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
     const char *usage = "Illegal fix mr/overdamped command: expected 'fix ID group "
-                        "mr/overdamped XI XIR overdamped|none [xz_rate v_NAME] [scale diameter]'";
+                        "mr/overdamped XI XIR overdamped|none|inertial [xz_rate v_NAME] [scale diameter] "
+                        "[inertia I]'";
     if (narg < 6 || (narg - 6) % 2 != 0) error->all(FLERR, usage);
     for (int iarg = 6; iarg < narg; iarg += 2) {
       if (strcmp(arg[iarg], "xz_rate") == 0) {
@@ -82,6 +91,10 @@ class FixMrOverdamped : public Fix {
         if (!atom->radius_flag)
           error->all(FLERR, "Fix mr/overdamped scale diameter needs atom attribute radius");
         scale_diameter = 1;
+      } else if (strcmp(arg[iarg], "inertia") == 0) {
+        inertia = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!(inertia > 0.0))
+          error->all(FLERR, "Fix mr/overdamped inertia: I must be > 0 (got {})", arg[iarg + 1]);
       } else
         error->all(FLERR, usage);
     }
@@ -93,9 +106,16 @@ class FixMrOverdamped : public Fix {
       rotate = 1;
     else if (strcmp(arg[5], "none") == 0)
       rotate = 0;
+    else if (strcmp(arg[5], "inertial") == 0)
+      rotate = 2;
     else
-      error->all(FLERR, "Fix mr/overdamped: ROT must be 'overdamped' or 'none' (got '{}')",
+      error->all(FLERR, "Fix mr/overdamped: ROT must be 'overdamped', 'none' or 'inertial' (got '{}')",
                  arg[5]);
+    if (rotate == 2 && !(inertia > 0.0))
+      error->all(FLERR, "Fix mr/overdamped inertial: needs 'inertia I' (the moment of inertia of a sphere "
+                        "of diameter 1)");
+    if (rotate != 2 && inertia > 0.0)
+      error->all(FLERR, "Fix mr/overdamped: 'inertia' is for ROT = inertial only");
     if (rotate && (!atom->omega_flag || !atom->torque_flag))
       error->all(FLERR, "Fix mr/overdamped rotation needs omega and torque (atom_style sphere)");
     time_integrate = 1;
@@ -147,6 +167,7 @@ class FixMrOverdamped : public Fix {
 
  private:
   double xi, xir;
+  double inertia = 0.0;
   int rotate;
   int scale_diameter = 0;
   std::string rate_name;
@@ -187,13 +208,15 @@ class FixMrOverdamped : public Fix {
     const double *boxlo = domain->boxlo;
     const double inv_xi = 1.0 / xi;
     const double inv_xir = 1.0 / xir;
+    const double inv_inertia = inertia > 0.0 ? 1.0 / inertia : 0.0;
     const int scale = scale_diameter;
     const double dt = update->dt;
     // omega_flow = half the vorticity of u
     const double wx = -0.5 * h_rate[3] / domain->zprd;
     const double wy = 0.5 * h_rate[4] / domain->zprd;
     const double wz = -0.5 * h_rate[5] / domain->yprd;
-    const int spin = omega != nullptr ? (rotate ? 1 : -1) : 0;    // 1: overdamped, -1: zero
+    // 1: overdamped, 2: inertial (omega kept; advanced only when the atoms move), -1: zero
+    const int spin = omega != nullptr ? (rotate == 1 ? 1 : (rotate == 2 ? 2 : -1)) : 0;
 
 #if defined(_OPENMP)
 #pragma omp parallel for num_threads(threads(nlocal)) schedule(static)
@@ -215,7 +238,18 @@ class FixMrOverdamped : public Fix {
       v[i][0] = ux + f[i][0] * inv;
       v[i][1] = uy + f[i][1] * inv;
       v[i][2] = uz + f[i][2] * inv;
-      if (spin > 0) {
+      if (spin == 2) {
+        if (move) {    // setup (move = 0) must not advance omega: it runs at every `run` chunk
+          double invi = inv_inertia;
+          if (scale) {    // I d_i^5
+            const double di = 2.0 * radius[i];
+            invi = inv_inertia / (di * di * di * di * di);
+          }
+          omega[i][0] += dt * torque[i][0] * invi;
+          omega[i][1] += dt * torque[i][1] * invi;
+          omega[i][2] += dt * torque[i][2] * invi;
+        }
+      } else if (spin > 0) {
         double invr = inv_xir;
         if (scale) {    // xi_r d_i^3
           const double di = 2.0 * radius[i];

@@ -1,0 +1,138 @@
+"""Inertial rotation (issue #22 item 2): spheres that turn by their real moment of inertia with
+no rotational drag (kinetics.rotation = "inertial", what fix nve/sphere beside a translational
+fix viscous gives), against hand values and real LAMMPS runs."""
+
+from __future__ import annotations
+
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mrlammps.model.derived import derive
+from mrlammps.model.timestep import MINDLIN_RATIO, contact_bound_from_overlap, contact_law, timestep_bounds
+from mrlammps.scene.load import SceneError
+from mrlammps.simulate import run_scene
+
+IRON = 7870.0  # kg/m^3
+
+
+def far_pair(scene) -> np.ndarray:
+    """Two spheres half a box apart along x (4.4 d, beyond the 4 d dipole cut-off)."""
+    half = derive(scene).box_edge_red / 2
+    return np.array([[0.2, half, half], [0.2 + half, half, half]])
+
+
+def inertial(extra: dict | None = None) -> dict:
+    out = {"kinetics": {"rotation": "inertial"}, "material": {"density_kg_per_m3": IRON}}
+    for key, value in (extra or {}).items():
+        out[key] = {**out.get(key, {}), **value}
+    return out
+
+
+def test_the_moment_of_inertia_is_that_of_a_solid_sphere(make_scene):
+    dv = derive(make_scene(inertial()))
+    d = 300e-9
+    mass = IRON * math.pi * d**3 / 6
+    assert dv.inertia == pytest.approx(0.4 * mass * (d / 2) ** 2, rel=1e-12)  # (2/5) m R^2
+    # reduced: torque F_u d over angular acceleration 1 / t_u^2
+    assert dv.inertia_red() == pytest.approx(dv.inertia / (dv.force_unit * d * dv.time_unit**2), rel=1e-12)
+    assert derive(make_scene()).inertia is None
+
+
+def test_a_constant_torque_spins_a_free_sphere_up_at_T_over_I_and_nothing_slows_it(make_scene, live_deck, by_id):
+    """A torque T = p x E on each moment (fix efield on point dipoles, no charge) accelerates a
+    free sphere: after n steps omega_y = n dt p E / I exactly (symplectic Euler of a constant
+    torque), with no drag and no flow; without the torque omega stays as it is."""
+    scene = make_scene(inertial({"field": {"H_kA_per_m": 34.0}, "run": {"timestep_s": 1e-9, "time_s": 1e-9}}))
+    dv = derive(scene)
+    dt = 1e-9 / dv.time_unit
+    E, n = 0.01, 7
+    lmp, _ = live_deck(scene, far_pair(scene), then=f"fix torque all efield {E} 0.0 0.0\nrun {n}")
+    p = by_id(lmp, "mu")[:, 2]
+    w = by_id(lmp, "omega")
+    np.testing.assert_allclose(w[:, 1], n * dt * p * E / dv.inertia_red(), rtol=1e-9)
+    np.testing.assert_allclose(w[:, [0, 2]], 0.0, atol=1e-12 * abs(w[:, 1]).max())
+    # a setup (every `run` chunk) does not advance omega; free spinning keeps it, step after step
+    lmp.commands_string("unfix torque\nrun 0\nrun 5")
+    np.testing.assert_allclose(by_id(lmp, "omega"), w, rtol=1e-12)
+
+
+def test_a_sheared_sphere_alone_does_not_turn_with_the_flow(make_scene, live_deck, by_id):
+    """No rotational drag: the flow's vorticity exerts no torque (overdamped would give gdot/2)."""
+    scene = make_scene(inertial({"shear": {"rate_per_s": 100.0}, "run": {"timestep_s": 1e-8, "time_s": 1e-7}}))
+    lmp, _ = live_deck(scene, far_pair(scene), then="run 10")
+    np.testing.assert_array_equal(by_id(lmp, "omega"), 0.0)
+
+
+def test_the_step_is_bounded_by_the_rotational_oscillation_of_a_stuck_spring(make_scene):
+    """Two touching spheres that turn freely: I d omega/dt = -R k_t xi, d xi/dt = 2 R omega, so
+    w0 = sqrt(2 k_t R^2 / I) and dt = 0.5 / w0, with k_t = (2/7) F / delta at the expected force."""
+    scene = make_scene(inertial({"field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5}}))
+    dv = derive(scene)
+    bounds = timestep_bounds(scene, dv)
+    none = timestep_bounds(make_scene({"field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5}}))
+    f = 10 * dv.F0  # EXPECTED_FORCE_FACTOR x F0 at this field (the viscous chain force is far smaller)
+    delta = (f / dv.k_hertz) ** (2 / 3)
+    k_t = (2 / 7) * f / delta
+    R = dv.d / 2
+    w0 = math.sqrt(2 * k_t * R**2 / dv.inertia)
+    assert bounds["rotational inertia"] == pytest.approx(0.5 / w0, rel=1e-9)
+    assert bounds["contact stiffness"] == pytest.approx(none["contact stiffness"], rel=1e-12)
+    assert bounds["rotational inertia"] < bounds["contact stiffness"] / 10  # iron spheres: ~30x shorter
+    # the adaptive bound applies the same law at the overlap reached (Mindlin at the margin's force)
+    law = contact_law(scene, dv)
+    overlap = 0.01
+    f_est = 2.0 * dv.k_hertz * (overlap * dv.d) ** 1.5
+    d_est = (f_est / dv.k_hertz) ** (2 / 3)
+    expected = 0.5 * math.sqrt(dv.inertia / (2 * R**2) / (MINDLIN_RATIO * f_est / d_est))
+    assert contact_bound_from_overlap(dv, overlap, law) == pytest.approx(expected, rel=1e-9)
+    # lighter spheres turn faster: the bound goes as sqrt(rho)
+    light = make_scene(inertial({"field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5},
+                                 "material": {"density_kg_per_m3": IRON / 4}}))
+    assert timestep_bounds(light)["rotational inertia"] == pytest.approx(bounds["rotational inertia"] / 2, rel=1e-9)
+    # without friction no tangential spring turns them: no bound
+    assert "rotational inertia" not in timestep_bounds(make_scene(inertial({"field": {"H_kA_per_m": 171.0}})))
+
+
+def test_a_frictional_suspension_of_inertial_spheres_runs_stably_under_shear(make_scene, tmp_path):
+    scene = make_scene(inertial({"field": {"H_kA_per_m": 34.0}, "friction": {"mu": 2.0},
+                                 "shear": {"rate_per_s": 100.0},
+                                 "system": {"n_particles": 150, "volume_fraction": 0.1}, "dipole": {"cutoff_d": 3.0},
+                                 "run": {"time_s": 0.0005}}))
+    result = run_scene(scene, tmp_path / "inertial", progress=False)
+    assert result.status == "completed", result.summary.get("error")
+    ts = result.timeseries
+    assert np.isfinite(ts["tau_plate_total_Pa"]).all()
+    assert (ts["contact_number"].iloc[-5:] > 0).all()  # contacts formed: their springs turned the spheres
+    timestep = result.summary["timestep"]
+    assert timestep["limited_by"] == "rotational inertia"
+    dv = derive(scene)
+    # the adaptive step never exceeds the inertial bound at zero overlap
+    assert timestep["dt_max_s"] <= contact_bound_from_overlap(dv, 0.0, contact_law(scene, dv)) * (1 + 1e-9)
+    assert ts["max_overlap_d"].max() < 0.05  # no runaway: the step held the contacts
+
+
+def test_inertial_rotation_needs_a_density_and_no_drag_or_rolling_springs(make_scene):
+    with pytest.raises(SceneError, match="material.density_kg_per_m3"):
+        make_scene({"kinetics": {"rotation": "inertial"}})
+    with pytest.raises(SceneError, match="rotational_drag_factor = 2 .*inertial"):
+        make_scene(inertial({"kinetics": {"rotational_drag_factor": 2.0}}))
+    with pytest.raises(SceneError, match="rolling_mu.*'inertial'"):
+        make_scene(inertial({"friction": {"mu": 0.5, "rolling_mu": 0.1}}))
+    with pytest.raises(SceneError, match="density_kg_per_m3"):
+        make_scene(inertial({"material": {"density_kg_per_m3": 50.0}}))
+    proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "validate", "--set", "kinetics.rotation=inertial"],
+                          capture_output=True, text=True)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert "material.density_kg_per_m3" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+
+
+def test_an_unset_density_keeps_scene_hashes(make_scene):
+    plain = make_scene({"kinetics": {"rotation": "none"}})
+    dense = make_scene({"kinetics": {"rotation": "none"}, "material": {"density_kg_per_m3": IRON}})
+    assert plain.content_hash() != dense.content_hash()
+    assert plain.content_hash() == make_scene({"kinetics": {"rotation": "none"},
+                                               "material": {"density_kg_per_m3": None}}).content_hash()
