@@ -12,7 +12,12 @@ import numpy as np
 import pytest
 
 from mrlammps.model.derived import derive
-from mrlammps.model.timestep import MINDLIN_RATIO, contact_bound_from_overlap, contact_law, timestep_bounds
+from mrlammps.model.timestep import (
+    MINDLIN_RATIO,
+    contact_bound_from_overlap,
+    contact_law,
+    timestep_bounds,
+)
 from mrlammps.scene.load import SceneError
 from mrlammps.simulate import run_scene
 
