@@ -285,6 +285,18 @@ def _trim_dump(path: Path, keep_through_step: int) -> None:
             fh.truncate(cut)
 
 
+def check_continuation(run_dir: str | Path, time_s: float, average_from_s: float | None = None) -> Scene:
+    """The scene the continuation of ``run_dir`` to ``time_s`` would run, or the one-line
+    refusal (CheckpointError, SceneError) that continue_run would give: for a caller that
+    prints anything before the run starts."""
+    run_dir = Path(run_dir)
+    checkpoint = Checkpoint.load(run_dir)
+    scene = RunRecord(run_dir, {}).scene
+    check_continuable(run_dir, scene, checkpoint, time_s)
+    plugin_path, _ = _plugin(checkpoint.plugin_sources_sha256 is not None)
+    return continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)
+
+
 def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | None = None,
                  progress: bool = False, threads: int = 1, stop: StopRequest | None = None) -> RunResult:
     """Extend the run in ``run_dir`` from its last checkpoint to ``time_s`` seconds of

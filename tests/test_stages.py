@@ -235,8 +235,9 @@ def test_a_staged_run_continues_to_its_end_not_beyond(tmp_path, capsys):
         assert np.abs(x - y).max() <= 1e-7 * max(float(np.abs(x).max()), 1e-300), column
     code = main(["continue", str(tmp_path / "part"), "--time", "8ms"])
     err = capsys.readouterr().err
-    errors = [line for line in err.splitlines() if line.startswith("error")]
-    assert code == 2 and len(errors) == 1 and "a staged run is continued only to its own end (6.5 ms" in errors[0]
+    # one line, the refusal alone (not the thread choice of a continuation that never starts)
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("error") and "a staged run is continued only to its own end (6.5 ms" in err
     assert json.loads((tmp_path / "part" / "summary.json").read_text())["status"] == "completed"
     assert math.isclose(pd.read_csv(tmp_path / "part" / "timeseries.csv")["time_s"].iloc[-1], 0.0065, rel_tol=1e-12)
 

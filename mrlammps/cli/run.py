@@ -31,10 +31,9 @@ from mrlammps.engine.plugin.build import rebuild_hint, resolve_plugin
 from mrlammps.record.checkpoint import Checkpoint
 from mrlammps.record.files import DECK_FILE, PLUGIN_COPY, STAGES_PLOT_FILE
 from mrlammps.record.report import report
-from mrlammps.record.run_record import RunRecord
 from mrlammps.record.rundir import claim_files, clear_run_dir, run_dir_lock
 from mrlammps.scene.load import SceneError
-from mrlammps.simulate import continue_run, prepare, run_scene
+from mrlammps.simulate import check_continuation, continue_run, prepare, run_scene
 
 
 def cmd_validate(args) -> int:
@@ -166,8 +165,9 @@ def cmd_continue(args) -> int:
         time_s = parse_time_s(args.time)
         average_from_s = parse_time_s(args.average_from) if args.average_from else None
         Checkpoint.load(run_dir)  # no checkpoint: one line, before anything else
+        scene = check_continuation(run_dir, time_s, average_from_s)  # any refusal before any other line
         if args.threads == "auto":  # as `run` chooses them for one rank
-            deck = build_deck(RunRecord(run_dir, {}).scene, resolve_plugin()[0])
+            deck = build_deck(scene, resolve_plugin()[0])
             threads, why = threads_that_pay(deck, available_cores())
             if not args.quiet:
                 print(f"continuing on one rank, {why}", file=sys.stderr)
