@@ -65,6 +65,51 @@ def test_a_constant_torque_spins_a_free_sphere_up_at_T_over_I_and_nothing_slows_
     np.testing.assert_allclose(by_id(lmp, "omega"), w, rtol=1e-12)
 
 
+def dumped_omega_y(path) -> np.ndarray:
+    """frames x atoms: omega_y of each ITEM: ATOMS block (id omegay, sorted by id)."""
+    blocks = path.read_text().split("ITEM: ATOMS id omegay\n")[1:]
+    return np.array([[float(line.split()[1]) for line in block.splitlines()[:2]] for block in blocks])
+
+
+def test_two_touching_spheres_set_spinning_ring_at_the_damped_frequency_of_their_stuck_spring(
+        make_scene, live_deck, by_id, tmp_path):
+    """Two spheres held head to tail by their moments (along z), set spinning about y at the
+    same omega: the stuck Mindlin spring s (k_t = (2/7) K sqrt(delta) at their overlap) turns
+    them back, I d omega/dt = -R k_t s on each, while it also pulls their centres apart along x
+    against the Stokes drag, v = -+k_t s / xi: s'' + (2 k_t / xi) s' + (2 R^2 k_t / I) s = 0, a
+    damped oscillator. Its half period pi / w_d and the decay of each half swing exp(-gamma pi /
+    (2 w_d)) against the hand values: a missing factor 2 in w0 or gamma moves them by 40 %."""
+    dt = 1e-10
+    scene = make_scene(inertial({"field": {"H_kA_per_m": 171.0, "multibody_correction": False},
+                                 "friction": {"mu": 10.0}, "run": {"timestep_s": dt, "time_s": dt}}))
+    dv = derive(scene)
+    lmp, _ = live_deck(scene, np.array([[4.0, 4.0, 3.5], [4.0, 4.0, 4.499]]), then="run 20000")  # settle
+    z = by_id(lmp, "x")[:, 2]
+    delta = (1 - abs(z[1] - z[0])) * dv.d
+    assert 0.0005 * dv.d < delta < 0.01 * dv.d  # pressed together by the moments, a Hertz overlap
+    k_t = MINDLIN_RATIO * dv.k_hertz * math.sqrt(delta)
+    R = dv.d / 2
+    w0, gamma = math.sqrt(2 * R**2 * k_t / dv.inertia), 2 * k_t / dv.drag
+    w_d = math.sqrt(w0**2 - gamma**2 / 4)
+    # a swing whose spring force stays at 1 % of the normal one: far below Coulomb's mu F_n
+    w_start = 0.01 * dv.k_hertz * delta**1.5 * w0 / (2 * R * k_t)
+    w_red = float(w_start * dv.time_unit)
+    dump = tmp_path / "omega.txt"
+    lmp.commands_string(f"set atom 1 omega 0.0 {w_red!r} 0.0\nset atom 2 omega 0.0 {w_red!r} 0.0\n"
+                        f"dump w all custom 1 {dump} id omegay\ndump_modify w sort id format float %.15g\nrun 3000")
+    w = dumped_omega_y(dump) / dv.time_unit
+    np.testing.assert_allclose(w[:, 0], w[:, 1], rtol=1e-12)  # the pair turns as one
+    assert w[0, 0] == pytest.approx(w_start, rel=1e-12)
+    t = np.arange(len(w)) * dt
+    w = w[:, 0]
+    cross = np.flatnonzero(np.sign(w[1:]) != np.sign(w[:-1]))
+    assert len(cross) >= 8  # 3000 steps hold about 5 periods
+    at = t[cross] - w[cross] * dt / (w[cross + 1] - w[cross])
+    np.testing.assert_allclose(np.diff(at), math.pi / w_d, rtol=0.01)
+    swings = np.array([np.abs(w[a:b]).max() for a, b in zip(cross[:-1], cross[1:])])
+    np.testing.assert_allclose(swings[1:] / swings[:-1], math.exp(-gamma * math.pi / (2 * w_d)), rtol=1e-3)
+
+
 def test_a_sheared_sphere_alone_does_not_turn_with_the_flow(make_scene, live_deck, by_id):
     """No rotational drag: the flow's vorticity exerts no torque (overdamped would give gdot/2)."""
     scene = make_scene(inertial({"shear": {"rate_per_s": 100.0}, "run": {"timestep_s": 1e-8, "time_s": 1e-7}}))
