@@ -4,6 +4,7 @@ fix viscous gives), against hand values and real LAMMPS runs."""
 
 from __future__ import annotations
 
+import itertools
 import math
 import subprocess
 import sys
@@ -106,7 +107,7 @@ def test_two_touching_spheres_set_spinning_ring_at_the_damped_frequency_of_their
     assert len(cross) >= 8  # 3000 steps hold about 5 periods
     at = t[cross] - w[cross] * dt / (w[cross + 1] - w[cross])
     np.testing.assert_allclose(np.diff(at), math.pi / w_d, rtol=0.01)
-    swings = np.array([np.abs(w[a:b]).max() for a, b in zip(cross[:-1], cross[1:])])
+    swings = np.array([np.abs(w[a:b]).max() for a, b in itertools.pairwise(cross)])
     np.testing.assert_allclose(swings[1:] / swings[:-1], math.exp(-gamma * math.pi / (2 * w_d)), rtol=1e-3)
 
 
