@@ -176,7 +176,7 @@ def test_inertial_rotation_needs_a_density_and_no_drag_or_rolling_springs(make_s
     with pytest.raises(SceneError, match="density_kg_per_m3"):
         make_scene(inertial({"material": {"density_kg_per_m3": 50.0}}))
     proc = subprocess.run([sys.executable, "-m", "mrlammps.cli", "validate", "--set", "kinetics.rotation=inertial"],
-                          capture_output=True, text=True)
+                          capture_output=True, text=True, check=False)
     assert proc.returncode == 2 and "Traceback" not in proc.stderr
     assert "material.density_kg_per_m3" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
