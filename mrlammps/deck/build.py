@@ -376,8 +376,9 @@ def _positions(scene: Scene, dv: Derived, positions_d) -> list[list[str]] | None
     arr = np.asarray(positions_d, dtype=float)
     if arr.shape != (scene.system.n_particles, 3) or not np.isfinite(arr).all():
         raise DeckError(f"positions_d must be a finite ({scene.system.n_particles}, 3) array, got shape {arr.shape}")
-    if (arr < 0).any() or (arr >= dv.box_edge_red).any():
-        raise DeckError(f"positions_d must lie in [0, {dv.box_edge_red:.6g}) d (the box)")
+    lengths = np.array(dv.box_lengths_red)
+    if (arr < 0).any() or (arr >= lengths).any():
+        raise DeckError("positions_d must lie in the box, [0, " + ") x [0, ".join(f"{v:.6g}" for v in lengths) + ") d")
     return [[_num(c) for c in row] for row in arr]
 
 
@@ -447,6 +448,8 @@ def _context(scene: Scene, dv: Derived, ts: TimestepChoice, physics: list[Contri
         "plugin_path": quotable_path(plugin_path, "the plugin path") if plugin_path is not None else None,
         "plugin_beside": False,  # Deck.standalone_text: the plugin's copy beside the deck
         "box_edge": _num(dv.box_edge_red),
+        "box_lengths": [_num(v) for v in dv.box_lengths_red],
+        "box_aspect": list(scene.system.box_aspect) if scene.system.box_aspect is not None else None,
         "n_particles": scene.system.n_particles,
         "seed": scene.system.seed,
         "insert_maxtry": 1000,
@@ -485,7 +488,7 @@ def _oscillation_context(scene: Scene, dv: Derived) -> dict[str, str] | None:
     if not shear.oscillatory:
         return None
     omega = shear.angular_frequency * dv.time_unit
-    amplitude = float(shear.strain_amplitude) * dv.box_edge_red
+    amplitude = float(shear.strain_amplitude) * dv.box_lengths_red[2]  # the tilt is gamma L_z
     return {
         "amplitude": _num(amplitude),
         "omega": _num(omega),

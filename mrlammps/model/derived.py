@@ -84,7 +84,7 @@ class Derived:
     F0: float  # N, dipolar force scale (0 without moments)
     drag: float  # xi, N s / m
     drag_rot: float  # xi_r, N m s
-    box_edge: float  # m
+    box_edge: float  # m, the cube's edge, or the cube-equivalent V^(1/3) of an elongated box
     k_hertz: float  # N / m^1.5: F_n = k_hertz delta^1.5
     force_unit: float  # N
     time_unit: float  # s
@@ -97,6 +97,8 @@ class Derived:
     # Inertial rotation only (kinetics.rotation = "inertial"): the moment of inertia of the
     # reference sphere, m d^2 / 10 = rho pi d^5 / 60 (kg m^2); a sphere of d_i has (d_i / d)^5 of it
     inertia: float | None = None
+    # An elongated box (system.box_aspect): its edges (x, y, z), m; None for the cube
+    box_lengths: tuple[float, float, float] | None = None
 
     # --- reduced (LAMMPS) numbers --------------------------------------------------
     @property
@@ -112,13 +114,22 @@ class Derived:
     def box_edge_red(self) -> float:
         return self.box_edge / self.d
 
+    @property
+    def box_lengths_m(self) -> tuple[float, float, float]:
+        """The box edges (x, y, z), m: the cube's three, or an elongated box's."""
+        return self.box_lengths if self.box_lengths is not None else (self.box_edge,) * 3
+
+    @property
+    def box_lengths_red(self) -> tuple[float, float, float]:
+        return tuple(v / self.d for v in self.box_lengths_m)
+
     def moment_red(self) -> float:
         """Reduced dipole moment p with p^2 = mu0 m^2 / (4 pi F_u d^4)."""
         return math.sqrt(MU0 * self.moment**2 / (4 * math.pi) / (self.force_unit * self.d**4))
 
     def as_dict(self) -> dict:
         out = asdict(self)
-        for key in ("d_min", "d_max", "mean_volume_ratio", "inertia"):  # equal spheres, no inertia: as before
+        for key in ("d_min", "d_max", "mean_volume_ratio", "inertia", "box_lengths"):  # as before where unused
             if out[key] is None:
                 del out[key]
         return out
@@ -169,6 +180,8 @@ def derive(scene: Scene) -> Derived:
 
         box = box_edge_m(sizes, phi)
         poly = {"d_min": sizes.d_min_m, "d_max": sizes.d_max_m, "mean_volume_ratio": sizes.mean_volume_ratio}
+    if scene.system.box_aspect is not None:  # equal spheres only (schema): the same volume, stretched
+        poly["box_lengths"] = tuple(v * d for v in scene.system.box_lengths_d())
     if scene.kinetics.rotation == "inertial":
         poly["inertia"] = m.density_kg_per_m3 * math.pi * d**5 / 60  # m d^2 / 10, m = rho pi d^3 / 6
     k_hertz = hertz_prefactor(m)

@@ -100,7 +100,7 @@ def expected_contact_force(scene: Scene, dv: Derived) -> float:
     """EXPECTED_FORCE_FACTOR x the largest of the force scales that press spheres together
     (N): the dipolar F0, the viscous force on a box-spanning chain and the van der Waals
     attraction at contact (which alone drives a scene without field and shear); 0 if none."""
-    viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_edge**2 / (8 * dv.d)
+    viscous_chain = dv.drag * scene.shear.rate_per_s * dv.box_lengths_m[2] ** 2 / (8 * dv.d)  # a chain across L_z
     return EXPECTED_FORCE_FACTOR * max(dv.F0, viscous_chain, vdw_contact_force(scene, dv))
 
 

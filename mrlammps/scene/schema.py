@@ -501,6 +501,34 @@ class System(_Section):
     )
     n_particles: int = Field(2000, ge=2, le=2_000_000, description="number of spheres N")
     seed: int = Field(12345, ge=1, le=900_000_000, description="random seed for the initial placement")
+    # An elongated box (issue #26 item 5): the edges in the ratio x : y : z (flow, vorticity,
+    # gradient = field), the volume N V_p / phi unchanged; unset: the cube.
+    box_aspect: list[float] | None = Field(
+        None, description="box edges in the ratio [x, y, z] (each 0.25-8, longest / shortest <= 8), "
+        "the volume unchanged; unset: a cube"
+    )
+
+    @field_validator("box_aspect")
+    @classmethod
+    def _aspect_range(cls, v: list[float] | None) -> list[float] | None:
+        if v is None:
+            return v
+        if len(v) != 3:
+            raise ValueError(f"three ratios [x, y, z], got {len(v)}: {list(v)}")
+        if not all(math.isfinite(a) and 0.25 <= a <= 8.0 for a in v):
+            raise ValueError(f"each ratio must lie in [0.25, 8], got {list(v)}")
+        if max(v) / min(v) > 8.0:
+            raise ValueError(f"the longest edge may be at most 8x the shortest, got {list(v)}")
+        return v
+
+    def box_lengths_d(self) -> tuple[float, float, float]:
+        """The box edges (x, y, z) of equal spheres of diameter d, in d: the cube of volume
+        N (pi/6) d^3 / phi, stretched to ``box_aspect`` at the same volume."""
+        edge = (self.n_particles * math.pi / 6 / self.volume_fraction) ** (1 / 3)
+        if self.box_aspect is None:
+            return (edge, edge, edge)
+        scale = edge / math.prod(self.box_aspect) ** (1 / 3)
+        return tuple(a * scale for a in self.box_aspect)
 
 
 class Dipole(_Section):
@@ -711,15 +739,18 @@ class Scene(_Section):
             problems += poly
             raise ValueError("\n".join(problems))
         if poly is None:
-            box_edge_d = (self.system.n_particles * math.pi / 6 / self.system.volume_fraction) ** (1 / 3)
+            box_edge_d = min(self.system.box_lengths_d())  # the narrowest edge sets the minimum image
             reach = max(self.dipole.cutoff_d if self.has_dipoles else 0.0, self.run.vdw_cutoff_d)
         else:  # box edge in units of d_ref; the largest pair reaches vdw_cutoff_d x d_max
             box_edge_d, reach = poly, max(self.dipole.cutoff_d if self.has_dipoles else 0.0,
                                           self.run.vdw_cutoff_d * self.sizes.d_max_m / self.material.diameter_m)
         if box_edge_d < 2 * (reach + 0.3):
+            shape = "" if self.system.box_aspect is None else (
+                f" and system.box_aspect {list(self.system.box_aspect)}")
+            narrowest = "" if self.system.box_aspect is None else " at its narrowest edge"
             problems.append(
                 f"system.n_particles = {self.system.n_particles} at volume fraction "
-                f"{self.system.volume_fraction} gives a box of {box_edge_d:.2f} d, smaller than twice "
+                f"{self.system.volume_fraction}{shape} gives a box of {box_edge_d:.2f} d{narrowest}, smaller than twice "
                 f"the interaction range {reach:g} d (+ skin); use more particles or a shorter cut-off"
             )
         problems += _not_implemented(self)
@@ -807,6 +838,7 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("material", "size_distribution"): None,
     ("kinetics", "mindlin_stiffness"): "uncapped",
     ("material", "density_kg_per_m3"): None,
+    ("system", "box_aspect"): None,
 }
 
 
@@ -826,6 +858,8 @@ def _polydispersity_checks(scene: "Scene") -> list[str] | float | None:
     w = "material.size_distribution"
     if scene.field.mutual_induction:
         problems.append(f"field.mutual_induction = true is solved for equal spheres only: unset it or {w}")
+    if scene.system.box_aspect is not None:
+        problems.append(f"system.box_aspect: unequal spheres are packed in a cube only: unset it or {w}")
     if scene.kinetics.normal_force_cap is not None:
         problems.append(f"kinetics.normal_force_cap is a multiple of the equal-sphere dipole force 2 F0 c_m(d, 0), "
                         f"undefined for unequal spheres: unset it or {w}")
