@@ -66,6 +66,25 @@ def test_a_constant_torque_spins_a_free_sphere_up_at_T_over_I_and_nothing_slows_
     np.testing.assert_allclose(by_id(lmp, "omega"), w, rtol=1e-12)
 
 
+def test_unequal_spheres_turn_by_their_own_moment_of_inertia(make_scene, live_deck, by_id):
+    """A 200 and a 400 nm sphere under the same field torque per moment: p_i x E with
+    p_i ~ d_i^3 over I_i = I (d_i / d)^5 (m d^2 / 10 with m ~ d^3): after n steps omega_y =
+    n dt p_i E / I_i, so the small sphere spins 4x faster than the large one."""
+    from test_polydisperse import dimer
+
+    scene = dimer(make_scene, {"field": {"H_kA_per_m": 34.0}, "kinetics": {"rotation": "inertial"},
+                               "material": {"density_kg_per_m3": IRON}, "run": {"timestep_s": 1e-9, "time_s": 1e-9}})
+    dv = derive(scene)
+    half = dv.box_edge_red / 2
+    lmp, _ = live_deck(scene, np.array([[0.3, half, half], [0.3 + half, half, half]]),
+                       then="fix torque all efield 0.01 0.0 0.0\nrun 5")
+    ratio = np.array([200e-9, 400e-9]) / dv.d
+    p = by_id(lmp, "mu")[:, 2]
+    w = by_id(lmp, "omega")[:, 1]
+    np.testing.assert_allclose(w, 5 * (1e-9 / dv.time_unit) * p * 0.01 / (dv.inertia_red() * ratio**5), rtol=1e-9)
+    assert w[0] / w[1] == pytest.approx(4.0, rel=1e-9)
+
+
 def dumped_omega_y(path) -> np.ndarray:
     """frames x atoms: omega_y of each ITEM: ATOMS block (id omegay, sorted by id)."""
     blocks = path.read_text().split("ITEM: ATOMS id omegay\n")[1:]
