@@ -202,9 +202,13 @@ def committed_tables(folder: Path) -> dict[str, list[str]]:
     """The committed tables of examples/paper/results by name, as the CLI's arguments."""
     names = {"large": ["large_friction"], "medium": ["medium_friction", "medium_friction_171"],
              "variants": ["model_variants", "model_variants_171"], "long": ["strain10"],
-             "fe3o4": ["fe3o4_field_sweep"], "rate_phi": ["rate_phi"]}
-    return {arg: [str(folder / f"{n}_results.csv") for n in stems if (folder / f"{n}_results.csv").exists()]
-            for arg, stems in names.items()}
+             "fe3o4": ["fe3o4_field_sweep"], "rate_phi": ["rate_phi", "rate_phi_seed3"]}
+    out = {arg: [str(folder / f"{n}_results.csv") for n in stems if (folder / f"{n}_results.csv").exists()]
+           for arg, stems in names.items()}
+    # the literal preset's confirmation (confirm/confirm.py): friction curves of the model named so
+    if (folder / "confirm_results.csv").exists():
+        out["large"].append(f"pei2020-literal={folder / 'confirm_results.csv'}")
+    return out
 
 
 # ---------------------------------------------------------------------------------------------
