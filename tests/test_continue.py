@@ -216,3 +216,15 @@ def test_the_box_flip_is_continued(tmp_path, flip_strain):
     log = (tmp_path / "part" / "log.lammps").read_text()
     assert any(line.split()[2].startswith("-") for line in log.splitlines()
                if len(line.split()) > 3 and line.split()[0].isdigit())  # the tilt went negative: flipped
+
+
+def test_a_checkpoint_of_before_a_new_field_is_still_its_scene():
+    """A field added to the scene later, at its default, leaves the continuation identity alone:
+    a checkpoint written before it existed is continued (and a sweep resumes it). The values are
+    those commit e7f1d65 (before material.density_kg_per_m3 and system.box_aspect) wrote."""
+    from mrlammps.record.checkpoint import continuation_identity
+
+    assert continuation_identity(load_scene()) == "dab20d825081479c"
+    assert continuation_identity(load_scene(None, ["kinetics.rotation=none", "friction.mu=2.5"])) == "b37f6b7e0dc208cc"
+    # set, a new field makes another scene
+    assert continuation_identity(load_scene(None, ["system.box_aspect=[1, 1, 2]"])) != "dab20d825081479c"
