@@ -89,3 +89,24 @@ def test_bad_box_shapes_are_one_line_each(make_scene):
 def test_a_cube_keeps_its_scene_hash(make_scene):
     assert make_scene().content_hash() == make_scene({"system": {"box_aspect": None}}).content_hash()
     assert make_scene().content_hash() != make_scene({"system": {"box_aspect": [1.0, 1.0, 1.0]}}).content_hash()
+
+
+def test_a_sweep_over_box_shapes_tabulates_and_aggregates_them(tmp_path):
+    """A box shape is a list; in the results table it is a label ("1:1:2"), so that tables,
+    plots and means over seeds group by it (a list is unhashable)."""
+    from mrlammps.analyses.plots import split_runs
+    from mrlammps.studies.sweep import run_sweep
+    from mrlammps.studies.table import replicate_means
+
+    matrix = tmp_path / "m.toml"
+    matrix.write_text('name = "shapes"\n[set]\n"system.n_particles" = 500\n"run.time_s" = 0.001\n'
+                      '[axes]\n"system.box_aspect" = [[1.0, 1.0, 1.0], [1.0, 1.0, 2.0]]\n"system.seed" = [1, 2]\n')
+    table = run_sweep(matrix, tmp_path / "s", dry_run=True, progress=False)
+    assert sorted(table["system.box_aspect"].unique()) == ["1:1:1", "1:1:2"]
+    tall = (table["system.box_aspect"] == "1:1:2").to_numpy()
+    done = table.assign(status="completed", tau_plate_total_Pa=np.where(tall, 20.0, 10.0) + table["system.seed"],
+                        tau_plate_total_Pa_sem=0.1)
+    split = split_runs(done).split
+    assert split == ["system.box_aspect"]
+    means = replicate_means(done, split, "tau_plate_total_Pa").set_index("system.box_aspect")["mean"]
+    assert means.to_dict() == {"1:1:1": 11.5, "1:1:2": 21.5}

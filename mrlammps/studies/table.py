@@ -46,6 +46,14 @@ def run_status(run_dir: Path) -> str | None:
     return status if status in ("completed", "failed") else None
 
 
+def cell(value: Any) -> Any:
+    """A scene value as a table cell: a list of numbers (system.box_aspect) as its label
+    "1:1:2", so that tables group and compare it (a list is unhashable); anything else as is."""
+    if isinstance(value, (list, tuple)) and value and all(isinstance(v, (int, float)) for v in value):
+        return ":".join(f"{float(v):g}" for v in value)
+    return value
+
+
 def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd.DataFrame:
     """The tidy results table: one row per run of the manifest (sweep.json, or ``manifest``:
     what a dry run would make of it)."""
@@ -58,6 +66,7 @@ def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd
     for run in manifest["runs"]:
         row: dict[str, Any] = dict(run["values"])
         row.update(_fixed_conditions(run, shared, definitions, sweep_dir / run["dir"]))
+        row = {k: cell(v) if "." in k else v for k, v in row.items()}
         row["key"] = run["key"]
         s = read_summary(sweep_dir / run["dir"])
         if s is not None:
