@@ -219,6 +219,14 @@ def test_an_optimum_from_single_runs_has_a_position_but_no_interval():
     assert loc.lower < loc.x < loc.upper and loc.p_interior > 0.5
 
 
+def test_the_move_of_an_optimum_between_single_run_curves_has_no_interval_nor_share():
+    a = [[1000 - 100 * (mu - 2.0) ** 2] for mu in MUS]
+    b = [[1000 - 100 * (mu - 3.0) ** 2] for mu in MUS]
+    shift, share = v.optimum_shift(MUS, a, MUS, b)
+    assert shift.estimate == pytest.approx(1.0, abs=0.05)
+    assert math.isnan(shift.lower) and math.isnan(shift.upper) and math.isnan(share)  # unknown, not "never"
+
+
 def test_the_move_of_an_optimum_between_two_curves():
     a = [1000 - 100 * (mu - 2.0) ** 2 + np.array([-1.0, 0.0, 1.0]) for mu in MUS]
     b = [1000 - 100 * (mu - 3.0) ** 2 + np.array([-1.0, 0.0, 1.0]) for mu in MUS]

@@ -305,7 +305,9 @@ def optimum_shift(x_a: Sequence[float], groups_a: Sequence[Sequence[float]], x_b
     diff = diff[np.isfinite(diff)]
     q = (1 - level) / 2
     lo, hi = (np.quantile(diff, [q, 1 - q]) if len(diff) else (math.nan, math.nan))
-    return Interval(loc_b.x - loc_a.x, float(lo), float(hi), level, math.nan), float(len(diff) / n_boot)
+    # a curve of single runs was not resampled: the share of resamples with both maxima is unknown
+    share = float(len(diff) / n_boot) if math.isfinite(loc_a.p_interior) and math.isfinite(loc_b.p_interior) else math.nan
+    return Interval(loc_b.x - loc_a.x, float(lo), float(hi), level, math.nan), share
 
 
 @dataclass(frozen=True)
