@@ -139,7 +139,8 @@ def test_a_sheared_sphere_alone_does_not_turn_with_the_flow(make_scene, live_dec
 
 def test_the_step_is_bounded_by_the_rotational_oscillation_of_a_stuck_spring(make_scene):
     """Two touching spheres that turn freely: I d omega/dt = -R k_t xi, d xi/dt = 2 R omega, so
-    w0 = sqrt(2 k_t R^2 / I) and dt = 0.5 / w0, with k_t = (2/7) F / delta at the expected force."""
+    w0 = sqrt(2 k_t R^2 / I) and dt = 0.5 / sqrt(2) / w0 (a close-packed sphere's w is 2.8 w0), with
+    k_t = (2/7) F / delta at the expected force."""
     scene = make_scene(inertial({"field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5}}))
     dv = derive(scene)
     bounds = timestep_bounds(scene, dv)
@@ -149,7 +150,7 @@ def test_the_step_is_bounded_by_the_rotational_oscillation_of_a_stuck_spring(mak
     k_t = (2 / 7) * f / delta
     R = dv.d / 2
     w0 = math.sqrt(2 * k_t * R**2 / dv.inertia)
-    assert bounds["rotational inertia"] == pytest.approx(0.5 / w0, rel=1e-9)
+    assert bounds["rotational inertia"] == pytest.approx(0.5 / math.sqrt(2) / w0, rel=1e-9)
     assert bounds["contact stiffness"] == pytest.approx(none["contact stiffness"], rel=1e-12)
     assert bounds["rotational inertia"] < bounds["contact stiffness"] / 10  # iron spheres: ~30x shorter
     # the adaptive bound applies the same law at the overlap reached (Mindlin at the margin's force)
@@ -157,7 +158,7 @@ def test_the_step_is_bounded_by_the_rotational_oscillation_of_a_stuck_spring(mak
     overlap = 0.01
     f_est = 2.0 * dv.k_hertz * (overlap * dv.d) ** 1.5
     d_est = (f_est / dv.k_hertz) ** (2 / 3)
-    expected = 0.5 * math.sqrt(dv.inertia / (2 * R**2) / (MINDLIN_RATIO * f_est / d_est))
+    expected = 0.5 / math.sqrt(2) * math.sqrt(dv.inertia / (2 * R**2) / (MINDLIN_RATIO * f_est / d_est))
     assert contact_bound_from_overlap(dv, overlap, law) == pytest.approx(expected, rel=1e-9)
     # lighter spheres turn faster: the bound goes as sqrt(rho)
     light = make_scene(inertial({"field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5},
@@ -200,9 +201,16 @@ def test_inertial_rotation_needs_a_density_and_no_drag_or_rolling_springs(make_s
     assert "material.density_kg_per_m3" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
 
 
-def test_an_unset_density_keeps_scene_hashes(make_scene):
+def test_a_density_enters_the_scene_hash_only_where_it_acts(make_scene):
+    """Unset keeps existing hashes; a density with rotation 'none' or 'overdamped' changes no
+    physics, so no hash (a sweep setting it beside a rotation axis keeps its runs' keys); with
+    inertial rotation every density is its own scene."""
     plain = make_scene({"kinetics": {"rotation": "none"}})
-    dense = make_scene({"kinetics": {"rotation": "none"}, "material": {"density_kg_per_m3": IRON}})
-    assert plain.content_hash() != dense.content_hash()
     assert plain.content_hash() == make_scene({"kinetics": {"rotation": "none"},
                                                "material": {"density_kg_per_m3": None}}).content_hash()
+    for rotation in ("none", "overdamped"):
+        bare = make_scene({"kinetics": {"rotation": rotation}})
+        dense = make_scene({"kinetics": {"rotation": rotation}, "material": {"density_kg_per_m3": IRON}})
+        assert bare.content_hash() == dense.content_hash()
+    assert make_scene(inertial()).content_hash() != make_scene(
+        inertial({"material": {"density_kg_per_m3": IRON / 2}})).content_hash()

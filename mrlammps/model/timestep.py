@@ -52,8 +52,11 @@ DT_GROWTH = 1.5
 # spheres that turn freely is an undamped oscillator, I d omega/dt = -R k_t xi on each sphere and
 # d xi/dt = 2 R omega, of angular frequency w0 = sqrt(2 k_t R^2 / I) (= sqrt(5 k_t / m) for
 # I = m d^2 / 10). The symplectic Euler of fix mr/overdamped (omega first, then the spring with
-# the new omega) is stable for dt w0 < 2; dt w0 <= INERTIAL_SAFETY keeps 12.6 steps per period.
-INERTIAL_SAFETY = 0.5
+# the new omega) is stable for dt w < 2. A sphere with z stuck contacts turning the same way is
+# stiffer, w^2 = 2 R^2 k_t sum_c (1 - n_c n_c) / I: sqrt(2) w0 in a chain, 2 w0 with 6 contacts,
+# 2.8 w0 in a close-packed cluster. dt w0 <= INERTIAL_SAFETY = 0.5 / sqrt(2) keeps dt w <= 1 in
+# such a cluster (about 1.1 with the adaptive step's force margin), half the limit.
+INERTIAL_SAFETY = 0.5 / math.sqrt(2)
 
 
 # Multiple time stepping chosen from the scene (dipole.every_steps = "auto"): K dipole-free

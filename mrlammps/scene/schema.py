@@ -805,6 +805,8 @@ class Scene(_Section):
         for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
             if key in data[section] and data[section][key] == default:
                 del data[section][key]
+        if self.kinetics.rotation != "inertial":  # the density acts on inertial rotation only
+            data["material"].pop("density_kg_per_m3", None)
         if self.field.magnetization_table is not None:  # the table's content, not where it lies
 
             # a run's own copy (record.rundir.write_resolved_scene) is the same scene as its source
