@@ -232,3 +232,63 @@ def test_fix_solves_as_the_python_solver(make_scene, plugin_path, tmp_path, monk
             assert iterations < result.iterations
     finally:
         lmp.close()
+
+
+def stall_scene(make_scene):
+    """200 random spheres, Froehlich-Kennelly at 34 kA/m (the moments turn most), tolerance 1e-12."""
+    return make_scene({"field": {"H_kA_per_m": 34.0, "magnetization": "frohlich-kennelly",
+                                 "initial_susceptibility": 10.5, "mutual_induction": True,
+                                 "induction_tolerance": 1e-12},
+                       "system": {"n_particles": 200, "volume_fraction": 0.1}})
+
+
+def test_a_stalled_refresh_is_taken_below_the_accepted_change_and_stops_above_it(make_scene, plugin_path, tmp_path,
+                                                                                 monkeypatch):
+    """fix mr/induction ... maxiter N accept A: a refresh not at the tolerance after N iterations
+    is taken (the last targets, counted in vector entries 9-10) when its last change is at most
+    A, else the run stops saying so."""
+    deck = build_deck(stall_scene(make_scene), plugin_path)
+    deck.write(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    from mrlammps.engine.lammps_loader import new_instance
+
+    fix = next(x for x in deck.text.splitlines() if x.startswith("fix             induction"))
+    assert "maxiter 2000 accept 0.001" in fix
+    lmp = new_instance()
+    try:
+        lmp.commands_string(deck.body.replace(fix, fix + " maxiter 3"))
+        with pytest.raises(Exception, match=r"did not converge in 3 iterations .*accepted up to 0.001"):
+            lmp.command("run 0 post no")
+    finally:
+        lmp.close()
+    lmp = new_instance()
+    try:
+        lmp.commands_string(deck.body.replace(fix, fix + " maxiter 3 accept 0.9"))
+        lmp.command("run 0 post no")
+        vector = [float(lmp.extract_fix("induction", 0, 1, k)) for k in range(10)]
+        assert vector[0] == 3 and vector[8] == 1  # 3 iterations, one refresh taken stalled
+        assert 1e-3 < vector[9] == vector[1] <= 0.9  # its last change, above the old accept
+        n = lmp.get_natoms()
+        mu = np.ctypeslib.as_array(lmp.gather_atoms("mu", 1, 4)).reshape(n, 4)
+        assert np.abs(mu[:, 0]).max() > 0.01 * np.abs(mu[:, 2]).max()  # the moments did turn
+        np.testing.assert_allclose(mu[:, 3], np.linalg.norm(mu[:, :3], axis=1), rtol=1e-12)
+    finally:
+        lmp.close()
+
+
+def test_a_run_with_stalled_refreshes_counts_them_and_says_so(make_scene, tmp_path, monkeypatch):
+    from mrlammps.deck.physics import dipoles
+    from mrlammps.engine import summary
+    from mrlammps.simulate import run_scene
+
+    monkeypatch.setattr(dipoles, "MAX_ITERATIONS", 3)
+    monkeypatch.setattr(dipoles, "STALL_ACCEPT", 0.9)
+    monkeypatch.setattr(summary, "STALL_ACCEPT", 0.9)
+    scene = stall_scene(make_scene)
+    scene = scene.model_copy(update={"run": scene.run.model_copy(update={"time_s": 2e-5})})
+    result = run_scene(scene, tmp_path / "stalled", progress=False)
+    assert result.status == "completed", result.summary.get("error")
+    ts = result.timeseries
+    assert ts["induction_stalled_refreshes"].sum() >= 1 and (ts["induction_stalled_max_change"] <= 0.9).all()
+    note = next(n for n in result.summary["notes"] if "stalled" in n)
+    assert f"{int(ts['induction_stalled_refreshes'].sum())} refresh(es) stalled" in note and "accepted up to 0.9" in note

@@ -154,7 +154,8 @@ def _run_chunks(lmp, deck: Deck, run_dir: Path, body: str, rank: int, nranks: in
     try:
         earlier = list(state.rows)
         with TimeseriesWriter(run_dir, timeseries_columns(deck.contributions, deck.oscillatory, deck.protocol.staged,
-                                                         deck.scene.shear.stress_controlled), rank == 0,
+                                                         deck.scene.shear.stress_controlled,
+                                                         "induction_fix" in deck.context), rank == 0,
                               earlier_rows=earlier) as series:
 
             def record(row: dict[str, float]) -> None:  # each sample on disk at once

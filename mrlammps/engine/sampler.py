@@ -14,7 +14,7 @@ from mrlammps.model.units import Units
 
 
 def timeseries_columns(contributions: list[str], oscillatory: bool = False, staged: bool = False,
-                       stress_controlled: bool = False) -> list[str]:
+                       stress_controlled: bool = False, induction_fix: bool = False) -> list[str]:
     # oscillatory shear adds the imposed rate gamma0 omega cos(omega t) (the Lissajous plot's
     # second axis); "strain" is then gamma0 sin(omega t), the box tilt / L_z. A staged run
     # adds its stage (0, 1, ...: the stage of the interval that ended at the sample; the
@@ -32,6 +32,8 @@ def timeseries_columns(contributions: list[str], oscillatory: bool = False, stag
     # the overlap distribution's tail and the share of contacts at the normal-force cap (0
     # without one): what tells yielding through the cap from a blow-up (docs/model.md)
     cols += ["contact_number", "max_overlap_d", "overlap_p99_d", "contacts_at_cap_fraction"]
+    if induction_fix:  # fix mr/induction's refreshes taken stalled (model.induction.STALL_ACCEPT)
+        cols += ["induction_stalled_refreshes", "induction_stalled_max_change"]
     return cols
 
 

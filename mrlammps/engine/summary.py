@@ -18,6 +18,7 @@ from mrlammps.engine.environment import describe_environment, package_source
 from mrlammps.engine.plugin.build import plugin_provenance
 from mrlammps.engine.run import RunOutcome
 from mrlammps.model.derived import at_rate, in_field, mason_number
+from mrlammps.model.induction import STALL_ACCEPT
 from mrlammps.model.units import Units
 from mrlammps.record.files import (
     DECK_FILE,
@@ -56,7 +57,7 @@ def run_summary(scene: Scene, deck: Deck, outcome: RunOutcome, frame: pd.DataFra
         "headline": headline(stats) if reached >= scene.average_from else {},
         "averaging_window_s": [scene.average_from, reached],
         "steady_state": stats if reached > scene.average_from else {},
-        "notes": _notes(scene, deck, plugin_note, reached) + _overlap_warning(scene, frame)
+        "notes": _notes(scene, deck, plugin_note, reached) + _overlap_warning(scene, frame) + _stall_note(frame)
         + (warnings_for(stats, [HEADLINE]) if reached > scene.average_from else []),
         "timestep": {
             "dt_s": deck.timestep.dt_s,  # the first (a-priori) step; the standalone deck's step
@@ -199,6 +200,18 @@ def _overlap_warning(scene: Scene, frame: pd.DataFrame) -> list[str]:
             f"material.asperity_height_d = {h:g}: the Hertz asperity law no longer describes them (the spheres' "
             f"cores interpenetrate); raise material.youngs_modulus_Pa (now {scene.material.youngs_modulus_Pa:.3g} Pa) "
             "or material.asperity_height_d, or lower the field"]
+
+
+def _stall_note(frame: pd.DataFrame) -> list[str]:
+    """How many induction refreshes were taken stalled (model.induction.STALL_ACCEPT), if any."""
+    if frame.empty or "induction_stalled_refreshes" not in frame:
+        return []
+    n = int(frame["induction_stalled_refreshes"].sum())
+    if n == 0:
+        return []
+    return [f"mutual induction: {n} refresh(es) stalled before the tolerance and were taken at a relative change of "
+            f"at most {float(frame['induction_stalled_max_change'].max()):.3g} (accepted up to {STALL_ACCEPT:g}, a "
+            "quarter of the moments' drift between refreshes; column induction_stalled_refreshes)"]
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:

@@ -41,6 +41,15 @@ DEFAULT_TOLERANCE = 1e-8
 MAX_ITERATIONS = 2000
 
 
+# A refresh that stalls (has not reached the tolerance in MAX_ITERATIONS iterations: the moments
+# of deeply overlapping spheres under the cap can cycle between near-solutions) is taken when its
+# last relative change is at most STALL_ACCEPT, and counted: the moments drift by about 4e-3
+# (relative, the largest) between two refreshes 10 steps apart (docs/model.md, "Magnetization
+# laws"), so such a refresh is wrong by a quarter of what the schedule already accepts. Larger
+# stalls stop the run.
+STALL_ACCEPT = 1e-3
+
+
 class InductionNotConverged(RuntimeError):
     """The fixed-point iteration did not reach the tolerance."""
 

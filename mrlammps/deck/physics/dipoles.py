@@ -17,7 +17,13 @@ from mrlammps.deck.physics.base import (
 )
 from mrlammps.model import stress
 from mrlammps.model.derived import Derived, in_field, moment_magnitude, zeeman_energy_J
-from mrlammps.model.induction import DEFAULT_TOLERANCE, induction_every_steps, law_table
+from mrlammps.model.induction import (
+    DEFAULT_TOLERANCE,
+    MAX_ITERATIONS,
+    STALL_ACCEPT,
+    induction_every_steps,
+    law_table,
+)
 from mrlammps.scene.schema import Scene
 from mrlammps.scene.stages import Protocol
 
@@ -149,6 +155,7 @@ class MutualInduction(Contribution):
         self.scene, self.dv, self.use_plugin = scene, dv, use_plugin
         self.every = induction_every_steps(scene, every_steps)
         self._table = law_table(scene, dv) if use_plugin else None
+        self._stalled_seen = 0.0  # fix mr/induction's count at the last sample (read)
 
     def files(self) -> dict[str, str]:
         return {INDUCTION_TABLE_FILE: self._table.text} if self._table else {}
@@ -167,7 +174,19 @@ class MutualInduction(Contribution):
             "inner": lammps_number(inner) if inner else None,
             "points": self._table.points,
             "law_error": f"{self._table.max_relative_error:.2g}",
+            "accept": lammps_number(STALL_ACCEPT),
+            "maxiter": MAX_ITERATIONS,
         }}
+
+    def read(self, sampler, lmp, frame: SampleFrame) -> Reading:
+        """The refreshes of fix mr/induction taken stalled (STALL_ACCEPT) since the last sample,
+        and the largest last change among all of this LAMMPS instance's."""
+        if not self._table:
+            return Reading()
+        stalled = float(lmp.extract_fix("induction", sampler.GLOBAL, sampler.VECTOR, 8))
+        worst = float(lmp.extract_fix("induction", sampler.GLOBAL, sampler.VECTOR, 9))
+        since, self._stalled_seen = stalled - self._stalled_seen, stalled
+        return Reading(columns={"induction_stalled_refreshes": since, "induction_stalled_max_change": worst})
 
     def notes(self, deck) -> list[str]:
         where = ("inside the run by the plugin's fix mr/induction (any number of MPI ranks)" if self._table

@@ -2,7 +2,7 @@
    MPI ranks (docs/model.md, "Magnetization laws"; field.mutual_induction).
 
      fix ID group mr/induction EVERY TOL CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N]
-                 [keep yes]
+                 [accept A] [keep yes]
        EVERY   refresh the moments on steps with step % EVERY == 0 (and at the first setup)
        TOL     stop when max_i |p_new - p_old| <= TOL p_scale, p_scale = |p|(|h0|)
        CUTOFF  the dipole cut-off (reduced lengths), as pair mr/dipole's
@@ -15,6 +15,9 @@
        anderson M  depth of the Anderson acceleration of the iteration (default 5; 0: the plain
                iteration of solve_moments, step for step)
        maxiter N  (default 2000)
+       accept A  a refresh that has not reached TOL in N iterations but whose last relative change
+               is at most A is taken (the last targets, as a converged one), counted and its change
+               kept (vector entries 9-10); above A the run stops. Default 0: every stall stops.
        keep yes  the atoms' moments (from a restart file) are already solved for this step:
                no solve at the first setup (a continued run, mrlammps continue)
 
@@ -32,10 +35,11 @@
    ghosts' new moments. Without chunking the run at every refresh the moments follow the
    positions at the cost of a few dipole-field sums per refresh.
 
-   Global vector of 7: iterations of the last refresh, its last relative change, number of
+   Global vector of 10: iterations of the last refresh, its last relative change, number of
    refreshes, iterations in all, field values beyond the table (clamped), wall seconds in
-   all refreshes, of which building the neighbour list and the pairs' geometry, and the mean relative change of the
-   first iteration of the refreshes after the first (how far the moments drift between two). Registered by mrlammps::register_induction(). */
+   all refreshes, of which building the neighbour list and the pairs' geometry, the mean relative change of the
+   first iteration of the refreshes after the first (how far the moments drift between two),
+   the refreshes taken stalled (accept A) and the largest last change among them. Registered by mrlammps::register_induction(). */
 
 #include "mrlammps_plugin.h"
 #include "mr_threads.h"
@@ -70,7 +74,7 @@ class FixMrInduction : public Fix {
   FixMrInduction(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
     const char *usage = "Illegal fix mr/induction command: expected 'fix ID group mr/induction EVERY TOL "
-                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N] [keep yes|no]'";
+                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N] [accept A] [keep yes|no]'";
     if (narg < 10 || (narg - 10) % 2 != 0) error->all(FLERR, usage);
     if (!atom->mu_flag) error->all(FLERR, "Fix mr/induction requires atom attribute mu (dipole)");
     if (!atom->radius_flag) error->all(FLERR, "Fix mr/induction requires atom attribute radius");
@@ -98,6 +102,9 @@ class FixMrInduction : public Fix {
           solved = 1;
           last_step = update->ntimestep;
         }
+      } else if (strcmp(arg[iarg], "accept") == 0) {
+        accept = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!(accept >= 0.0 && accept < 1.0)) error->all(FLERR, "Fix mr/induction: accept must be in [0, 1)");
       } else if (strcmp(arg[iarg], "maxiter") == 0) {
         maxiter = utils::inumeric(FLERR, arg[iarg + 1], false, lmp);
         if (maxiter < 1) error->all(FLERR, "Fix mr/induction: maxiter must be >= 1");
@@ -107,7 +114,7 @@ class FixMrInduction : public Fix {
     comm_forward = 3;
     comm_reverse = 3;
     vector_flag = 1;
-    size_vector = 8;
+    size_vector = 10;
     global_freq = 1;
     extvector = 0;
     const double h0mag = sqrt(h0[0] * h0[0] + h0[1] * h0[1] + h0[2] * h0[2]);
@@ -159,6 +166,8 @@ class FixMrInduction : public Fix {
       case 5: return wall;
       case 6: return wall_list;
       case 7: return refreshes > 1 ? staleness_sum / (double) (refreshes - 1) : 0.0;
+      case 8: return (double) stalled;
+      case 9: return worst_stalled;
     }
     return 0.0;
   }
@@ -190,6 +199,9 @@ class FixMrInduction : public Fix {
 
  private:
   int every = 10, maxiter = 2000;
+  double accept = 0.0;           // the largest last change of a stalled refresh that is taken
+  bigint stalled = 0;            // refreshes taken stalled (not at TOL in maxiter iterations)
+  double worst_stalled = 0.0;    // the largest last change among them
   int anderson = 5;    // depth of the Anderson acceleration (0: solve_moments' plain iteration)
   std::vector<double> xprev, fprev;
   std::vector<int> pair_start, pair_j;    // this refresh's pairs within the cut-off (pair_geometry)
@@ -527,9 +539,15 @@ class FixMrInduction : public Fix {
       // solution since the last one (what solving tighter than that buys nothing against)
       if (it == 1 && solved) staleness_sum += change;
       if (change <= tol) break;
-      if (it >= maxiter)
+      if (it >= maxiter) {
+        if (change <= accept) {    // stalled below what the schedule tolerates anyway: take it
+          stalled++;
+          worst_stalled = MAX(worst_stalled, change);
+          break;
+        }
         error->all(FLERR, "mutual induction did not converge in {} iterations (relative change {:.3g}, "
-                          "tolerance {:g})", maxiter, change, tol);
+                          "tolerance {:g}, accepted up to {:g})", maxiter, change, tol, accept);
+      }
       if (anderson == 0) {
         // solve_moments' iteration, step for step
         if (change > previous) w = MAX(w * 0.5, 1e-3);    // growing residual: under-relax
