@@ -107,3 +107,19 @@ def test_the_law_gives_the_documented_values_and_meets_the_papers_statements():
     assert very_close == pytest.approx(0.90, abs=0.005)
     assert ensures >= 0.9 and ensures > very_close
     assert magnetization(law[200.0], 34e3) / 200e3 < 0.7  # far from it at the base field
+
+
+ALL_EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
+
+
+@pytest.mark.parametrize("path", sorted(p.relative_to(ALL_EXAMPLES).as_posix() for p in ALL_EXAMPLES.rglob("*.toml")
+                                        if "results" not in p.parts))
+def test_every_example_toml_under_examples_is_valid(path):
+    """Every scene and matrix under examples/ (the campaigns, screens, confirmations, prepared
+    studies such as examples/finite_size): each of its runs passes validation."""
+    full = ALL_EXAMPLES / path
+    if is_matrix(full):
+        specs = expand(load_matrix(full))
+        assert specs and all(scene_from_dict(s.scene_data) for s in specs)
+    else:
+        assert load_scene(full)
