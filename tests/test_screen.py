@@ -151,3 +151,22 @@ def test_the_rotational_drag_is_a_factor_and_older_tables_are_at_its_default(tmp
     assert len(rows) == 2
     assert set(rows["combination"]) == {"rotation overdamped, cap 10, k_t capped, induction",
                                         "rotation overdamped, rotational drag x100, cap 10, k_t capped, induction"}
+
+
+def test_a_failed_run_of_a_sweep_counts_in_its_combination(tmp_path):
+    """A run that failed is one of its combination's runs ("1 of 2 completed"): its conditions
+    come from its scene.toml as a finished run's do (they were left empty, so it vanished)."""
+    for key, mu in (("a", 0.5), ("b", 2.5)):
+        run = tmp_path / "runs" / key
+        run.mkdir(parents=True)
+        run.joinpath("scene.toml").write_text(
+            f'[friction]\nmu = {mu}\n[kinetics]\nrotation = "none"\nnormal_force_cap = 10.0\n'
+            'mindlin_stiffness = "capped"\n[field]\nmutual_induction = true\nH_kA_per_m = 171.0\n'
+            '[system]\nn_particles = 500\nseed = 1\n')
+    table = pd.DataFrame([
+        {"key": "a", "status": "completed", "friction.mu": 0.5, "system.seed": 1, "tau_plate_total_Pa": 100.0},
+        {"key": "b", "status": "failed", "friction.mu": 2.5, "system.seed": 1, "tau_plate_total_Pa": float("nan")}])
+    filled = screen.with_run_conditions(table, tmp_path)
+    assert list(filled["kinetics.rotation"]) == ["none", "none"]
+    rows = screen.screen_rows(filled)
+    assert list(rows["runs"]) == ["1 of 2 completed"]

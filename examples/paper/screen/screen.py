@@ -196,7 +196,7 @@ def conditions(table: pd.DataFrame) -> str:
 
 def with_run_conditions(table: pd.DataFrame, sweep_dir: Path) -> pd.DataFrame:
     """The factors and conditions (FACTORS, CONDITIONS_FIELDS) that the sweep's table leaves
-    out (the matrices' base, not their axes or [set]) as columns, read from each finished
+    out (the matrices' base, not their axes or [set]) as columns, read from each started
     run's resolved scene: a chunk that does not vary a factor still says its value, and its
     runs join the same combination as those of a chunk that did."""
     table = table.copy()
@@ -204,8 +204,8 @@ def with_run_conditions(table: pd.DataFrame, sweep_dir: Path) -> pd.DataFrame:
         if f in table.columns:
             continue
         section, _, key = f.partition(".")
-        table[f] = [(RunRecord(sweep_dir / RUNS / k).scene_data.get(section) or {}).get(key)
-                    if status == "completed" else None for k, status in zip(table["key"], table["status"])]
+        # every run that has its resolved scene (a failed one too: it counts among its combination's runs)
+        table[f] = [(RunRecord(sweep_dir / RUNS / k).scene_data.get(section) or {}).get(key) for k in table["key"]]
     return table
 
 
