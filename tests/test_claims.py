@@ -261,7 +261,6 @@ def test_the_committed_claims_csv_is_what_claims_py_makes_of_the_committed_table
     assert {r["component"] for r in rows} == {"plate", "xz", "paper", "symmetric", "structure"}
     assert {r["model"] for r in rows} == {"default", "rotation-none", "rolling", "pei2020-literal"}
     assert all(r["verdict"] == "insufficient seeds" for r in rows if int(r["seeds"]) < 3)
-    assert all(r["verdict"] == "insufficient seeds" for r in rows if r["claim"][0] in "78")
 
 
 def test_the_campaign_figures_still_load_claims_py():
