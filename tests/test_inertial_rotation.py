@@ -11,6 +11,7 @@ import sys
 
 import numpy as np
 import pytest
+from test_rotation import far_pair
 
 from mrlammps.model.derived import derive
 from mrlammps.model.timestep import (
@@ -23,12 +24,6 @@ from mrlammps.scene.load import SceneError
 from mrlammps.simulate import run_scene
 
 IRON = 7870.0  # kg/m^3
-
-
-def far_pair(scene) -> np.ndarray:
-    """Two spheres half a box apart along x (4.4 d, beyond the 4 d dipole cut-off)."""
-    half = derive(scene).box_edge_red / 2
-    return np.array([[0.2, half, half], [0.2 + half, half, half]])
 
 
 def inertial(extra: dict | None = None) -> dict:

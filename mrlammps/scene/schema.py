@@ -821,13 +821,6 @@ class Scene(_Section):
         return hashlib.sha256(blob).hexdigest()[:16]
 
 
-# Fields added after the continuation identity (record.checkpoint.continuation_identity) was in
-# use, left out of it at their default, so that a checkpoint written before them is continued.
-# Every field added from now on goes here as well as in _HASH_NEUTRAL_DEFAULTS.
-CONTINUATION_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
-    ("material", "density_kg_per_m3"): None,
-    ("system", "box_aspect"): None,
-}
 
 
 # Later fields whose default is the earlier behaviour (see Scene.content_hash).
@@ -851,6 +844,13 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("material", "density_kg_per_m3"): None,
     ("system", "box_aspect"): None,
 }
+
+
+# The fields of _HASH_NEUTRAL_DEFAULTS added after the continuation identity
+# (record.checkpoint.continuation_identity) was in use: left out of it at their default, so that a
+# checkpoint written before them is continued. Every field added from now on goes here too.
+_AFTER_CONTINUATION = (("material", "density_kg_per_m3"), ("system", "box_aspect"))
+CONTINUATION_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {f: _HASH_NEUTRAL_DEFAULTS[f] for f in _AFTER_CONTINUATION}
 
 
 def _polydispersity_checks(scene: "Scene") -> list[str] | float | None:
