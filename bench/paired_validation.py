@@ -1,6 +1,10 @@
 """Paired validation of a fast setting against the reference settings (issue 11).
 
     python bench/paired_validation.py REF_SWEEP FAST_SWEEP [--observable tau_plate_total_Pa] [--csv out.csv]
+    python bench/paired_validation.py SWEEP --setting material.youngs_modulus_Pa --reference-value 1e9
+
+The second form pairs the runs of one sweep whose matrix varies the setting beside the seed
+(bench/soft_contacts_long.toml): the reference is the value given, the fast run the other.
 
 Both sweeps run the same scenes except for the setting under test, over the same seeds, so
 each pair starts from the same initial configuration. Per seed: the two steady-state means
@@ -9,7 +13,8 @@ difference series (statistics.paired_series_difference: the fast run's series in
 onto the reference's sample times). Over the seeds: the mean paired difference with two
 errors, the within-run one (the per-seed errors combined) and the between-seed one (the
 spread of the seeds' differences); the larger is used. Acceptance (issue 11):
-|difference| <= 1 % of the reference mean and within 2 standard errors. The wall times give
+|difference| <= 1 % of the reference mean and within 2 standard errors, with the standard
+error itself <= 0.5 % (issue #23: a test that cannot resolve 1 % decides nothing). The wall times give
 the speed-up of the pair (same machine, same load conditions only if run side by side).
 """
 
@@ -28,9 +33,21 @@ sys.path.insert(0, str(ROOT))
 from mrlammps.record.statistics import paired_series_difference, steady_mean
 
 
-def runs_by_seed(sweep: Path) -> dict[int, Path]:
+def runs_by_seed(sweep: Path, setting: str | None = None, value: float | None = None,
+                 other: bool = False) -> dict[int, Path]:
+    """The completed runs of ``sweep`` by seed; with ``setting``: only those whose value of it
+    (the sweep's results.csv) is ``value`` (``other``: is not)."""
+    keys = None
+    if setting is not None:
+        table = pd.read_csv(sweep / "results.csv")
+        if setting not in table:
+            raise SystemExit(f"error: {sweep / 'results.csv'} has no column {setting!r}")
+        match = (table[setting].astype(float) - value).abs() <= 1e-9 * abs(value)
+        keys = set(table.loc[match != other, "key"])
     out = {}
     for run in sorted((sweep / "runs").iterdir()):
+        if keys is not None and run.name not in keys:
+            continue
         summary = run / "summary.json"
         if summary.exists() and json.loads(summary.read_text()).get("status") == "completed":
             seed = json.loads(summary.read_text())["provenance"]["seed"]
@@ -41,11 +58,19 @@ def runs_by_seed(sweep: Path) -> dict[int, Path]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("reference", type=Path)
-    ap.add_argument("fast", type=Path)
+    ap.add_argument("fast", type=Path, nargs="?", help="default: the reference sweep, split by --setting")
+    ap.add_argument("--setting", help="the matrix field that differs between the pair (one sweep)")
+    ap.add_argument("--reference-value", type=float, help="its value in the reference runs")
     ap.add_argument("--observable", default="tau_plate_total_Pa")
     ap.add_argument("--csv", type=Path)
     args = ap.parse_args()
-    ref, fast = runs_by_seed(args.reference), runs_by_seed(args.fast)
+    if args.fast is None:
+        if args.setting is None or args.reference_value is None:
+            raise SystemExit("error: one sweep needs --setting and --reference-value to split its runs")
+        ref = runs_by_seed(args.reference, args.setting, args.reference_value)
+        fast = runs_by_seed(args.reference, args.setting, args.reference_value, other=True)
+    else:
+        ref, fast = runs_by_seed(args.reference), runs_by_seed(args.fast)
     seeds = sorted(set(ref) & set(fast))
     if not seeds:
         raise SystemExit("error: no seed completed in both sweeps")
@@ -75,7 +100,8 @@ def main() -> None:
     err = max(within, between) if math.isfinite(between) else within
     ref_mean = table["reference_mean"].mean()
     rel = 100 * diff / ref_mean
-    ok = abs(rel) <= 1.0 and abs(diff) <= 2 * err
+    rel_err = 100 * err / ref_mean
+    ok = abs(rel) <= 1.0 and abs(diff) <= 2 * err and rel_err <= 0.5
     pd.set_option("display.width", 200)
     print(table.to_string(index=False, float_format=lambda v: f"{v:.4g}"))
     print(f"\n{args.observable}: reference {ref_mean:.4g} Pa over {k} seeds; mean paired difference "
@@ -83,7 +109,8 @@ def main() -> None:
           f"(within-run {within:.3g} Pa, between-seed {between:.3g} Pa)")
     print(f"steps: {table['reference_steps'].mean():.0f} -> {table['fast_steps'].mean():.0f} "
           f"({table['reference_steps'].mean() / table['fast_steps'].mean():.2f}x fewer)")
-    print("acceptance (|difference| <= 1 % and within 2 standard errors):", "PASS" if ok else "FAIL")
+    print("acceptance (|difference| <= 1 % and within 2 standard errors, standard error <= 0.5 %):",
+          "PASS" if ok else ("FAIL" if rel_err <= 0.5 else f"UNDECIDED (standard error {rel_err:.2f} % > 0.5 %)"))
     if args.csv:
         table.to_csv(args.csv, index=False)
 
