@@ -379,15 +379,38 @@ def test_more_ranks_than_cores_are_refused_unless_forced(tmp_path, capsys, monke
 
 
 def test_ranks_with_less_box_than_the_interaction_range_are_refused():
-    """200 spheres on 64 ranks (a cluster, cores unknown): each rank would hold 2.5 d of a
-    10 d box, less than the 4 d dipole cut-off."""
-    from mrlammps.engine.parallel import rank_count_problem
+    """200 spheres (a 10.2 d box) on 64 ranks (a cluster, cores unknown): LAMMPS's grid of
+    4 x 4 x 4 leaves each rank 2.5 d, less than the 4 d dipole cut-off. The check follows
+    LAMMPS's processor grid (the least sub-domain surface), not a cube root: 16 ranks are a
+    2 x 2 x 4 grid with 2.5 d slabs (a cube root would say 4.03 d), 7 ranks a 1 x 1 x 7 one
+    (1.45 d slabs), while 8 ranks are 2 x 2 x 2 with 5.1 d each."""
+    from mrlammps.engine.parallel import processor_grid, rank_count_problem
     from mrlammps.scene.load import load_scene
 
     scene = load_scene(None, ["system.n_particles=200"])
     problem = rank_count_problem(scene, 64, None)
-    assert problem and "less than the interaction range 4 d" in problem and "--ranks 16 or fewer" in problem
-    assert rank_count_problem(scene, 16, None) is None and rank_count_problem(scene, 17, None)
+    assert problem and "less than the interaction range 4 d" in problem and "use --ranks 8" in problem
+    assert "2.5 d" in problem and "4 x 4 x 4" in problem
+    assert rank_count_problem(scene, 16, None) and rank_count_problem(scene, 7, None)
+    assert rank_count_problem(scene, 8, None) is None and rank_count_problem(scene, 2, None) is None
+    assert processor_grid((10.0, 10.0, 10.0), 16) == (2, 2, 4)
+    # an elongated box is cut across its long edge first: 1 x 1 x 4 on a 1:1:8 box
+    assert processor_grid((5.0, 5.0, 40.0), 4) == (1, 1, 4)
+
+
+def test_ranks_of_an_elongated_box_count_its_cut_edges_only():
+    """A 1:1:8 box of 2000 spheres (10.95 x 10.95 x 87.6 d): 64 ranks are a 2 x 2 x 16 grid
+    of 5.5 d cubes (allowed), 128 ranks a 2 x 2 x 32 grid of 2.7 d slabs (refused), although
+    the cube-equivalent edge, 21.9 d / 128^(1/3) = 4.35 d, would pass; 84 ranks (2 x 2 x 21,
+    4.2 d slabs) are the most below 128 that pass."""
+    from mrlammps.engine.parallel import rank_count_problem
+    from mrlammps.scene.load import load_scene
+
+    scene = load_scene(None, ["system.n_particles=2000", "system.box_aspect=[1, 1, 8]"])
+    assert rank_count_problem(scene, 64, None) is None
+    problem = rank_count_problem(scene, 128, None)
+    assert problem and "less than the interaction range 4 d" in problem and "use --ranks 84" in problem
+    assert "2 x 2 x 32 grid" in problem and rank_count_problem(scene, 96, None)
 
 
 # 9: matrices, schedulers, Ctrl-C at start-up ------------------------------------------------------

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import math
 import os
 import shutil
 import signal
@@ -136,26 +137,55 @@ def interaction_reach_d(scene: Scene) -> float:
     return max(scene.dipole.cutoff_d if scene.has_dipoles else 0.0, scene.run.vdw_cutoff_d * scale)
 
 
+def processor_grid(lengths: tuple[float, float, float], ranks: int) -> tuple[int, int, int]:
+    """The grid px x py x pz of ``ranks`` MPI ranks that LAMMPS chooses for a box of edge
+    ``lengths`` (its default ``processors * * *``: of all factorisations, in LAMMPS's order,
+    the first with the least sub-domain surface; ProcMap::best_factors, orthogonal box)."""
+    lx, ly, lz = lengths
+    best, best_surface = (1, 1, ranks), math.inf
+    for i in range(1, ranks + 1):
+        if ranks % i:
+            continue
+        for j in range(1, ranks // i + 1):
+            if (ranks // i) % j:
+                continue
+            k = ranks // i // j
+            surface = lx * ly / (i * j) + lx * lz / (i * k) + ly * lz / (j * k)
+            if surface < best_surface:
+                best, best_surface = (i, j, k), surface
+    return best
+
+
+def rank_share_d(lengths_d: tuple[float, float, float], ranks: int) -> float:
+    """The thinnest part of the box one of ``ranks`` ranks holds along an edge the ranks cut
+    (in the units of ``lengths_d``; an edge left whole is not shared with another rank)."""
+    grid = processor_grid(lengths_d, ranks)
+    return min((length / p for length, p in zip(lengths_d, grid) if p > 1), default=math.inf)
+
+
 def rank_count_problem(scene: Scene, ranks: int, cores: int | None) -> str | None:
     """Why ``ranks`` MPI ranks for one simulation of ``scene`` are refused unless asked for
     explicitly (--force-ranks), or None: more ranks than ``cores`` (None: not known, e.g. the
-    nodes of a cluster), or so many that a rank's part of the box, L / ranks^(1/3), is
-    shorter than the interaction range (the ranks would mostly exchange ghost spheres)."""
+    nodes of a cluster), or so many that LAMMPS's processor grid leaves a rank a part of the
+    box thinner than the interaction range along an edge it cuts (the ranks would mostly
+    exchange ghost spheres)."""
     if ranks <= 1:
         return None
     if cores is not None and ranks > cores:
         return (f"--ranks {ranks} is more than the {cores} core(s) available to this process: ranks beyond the "
                 "cores only wait on each other while each holds its own LAMMPS in memory; use --ranks "
                 f"{cores} or fewer, or add --force-ranks to run on {ranks} anyway")
-    dv = derive(scene)
-    edge_d, reach = dv.box_edge / dv.d, interaction_reach_d(scene)
-    share = edge_d / ranks ** (1 / 3)
+    lengths_d, reach = derive(scene).box_lengths_red, interaction_reach_d(scene)
+    share = rank_share_d(lengths_d, ranks)
     if share < reach:
-        most = max(1, int((edge_d / reach) ** 3))
-        return (f"--ranks {ranks}: N = {scene.system.n_particles} spheres in a box of {edge_d:.3g} d leave each "
-                f"rank {share:.2g} d of it, less than the interaction range {reach:g} d (the ranks would mostly "
-                f"exchange ghost spheres); use --ranks {most} or fewer, or add --force-ranks to run on {ranks} "
-                "anyway")
+        most = max(r for r in range(1, ranks) if rank_share_d(lengths_d, r) >= reach)
+        grid = " x ".join(map(str, processor_grid(lengths_d, ranks)))
+        box = " x ".join(f"{v:.3g}" for v in lengths_d)
+        return (f"--ranks {ranks}: LAMMPS cuts the box of N = {scene.system.n_particles} spheres ({box} d) into a "
+                f"{grid} grid, leaving each rank {share:.2g} d of it, less than the interaction range "
+                f"{reach:g} d (the ranks would mostly exchange ghost spheres); use --ranks {most} (the most ranks "
+                f"below {ranks} whose grid leaves each at least {reach:g} d), or add --force-ranks to run on "
+                f"{ranks} anyway")
     return None
 
 
