@@ -110,3 +110,27 @@ def test_bad_stress_input_is_one_line(capsys, sets, message):
     err = capsys.readouterr().err
     assert code == 2 and message in err and "Traceback" not in err
     assert len([line for line in err.splitlines() if line.strip()]) == 1
+
+
+def test_the_plate_stress_by_class_of_a_creeping_run_adds_up_to_its_own(tmp_path):
+    """The analysis recomputes tau_plate per cluster class from the dumps with the one-step
+    tilt lag of the step that ended at the frame. In stress control that step ran at the
+    controller's rate (the strain_rate_per_s of the sample), not at the cap shear.rate_per_s:
+    with the cap 100x the creep rate, the cap's lag would shift the pairs across the z boundary
+    by 100x their real lag, and the classes would no longer add up to the run's tau_plate."""
+    from mrlammps.analyses import structure as an  # noqa: PLC0415
+
+    scene = load_scene(None, ["system.n_particles=100", "dipole.cutoff_d=3.0", "field.H_kA_per_m=171",
+                              "friction.mu=1.0", "shear.mode=\"stress\"", "shear.stress_Pa=3.0",
+                              "shear.rate_per_s=3000", "run.time_s=0.002", "run.dump_frames=4"])
+    run = run_scene(scene, tmp_path / "run")
+    assert run.ok, run.summary.get("error")
+    df = an.analyze_run(tmp_path / "run", plot=False)
+    merged = df.merge(run.timeseries, on="step")
+    late = merged[merged["step"] > 0]
+    assert len(late) >= 3
+    # the controller's rate is far below the cap, so a lag from the cap would be far off
+    assert (late["strain_rate_per_s"].abs() < 0.2 * 3000).all()
+    by_class = late[[f"tau_plate_{c}_Pa" for c in an.CLASSES]].sum(axis=1)
+    np.testing.assert_allclose(by_class, late["tau_plate_total_Pa"], rtol=1e-6,
+                               atol=1e-9 * late["tau_plate_total_Pa"].abs().max())

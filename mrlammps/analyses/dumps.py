@@ -224,6 +224,34 @@ def step_dt_s(run_dir: str | Path):
     return lambda step: table.get(int(step), fixed)
 
 
+def step_strain_increment(run_dir: str | Path, protocol):
+    """step -> the strain the box gained in the step that ended there (the one-step tilt lag,
+    docs/lammps-notes.md): under stress control the controller's rate of the sample
+    (`strain_rate_per_s`) times its dt, since the scene's shear.rate_per_s is only the cap;
+    else the imposed protocol's (``protocol``: scene.stages.Protocol) over the step's dt."""
+    run_dir = Path(run_dir)
+    dt_of, time_of = step_dt_s(run_dir), step_times_s(run_dir)
+    rates = None
+    if protocol.scene.shear.mode == "stress":  # (an oscillatory series' rate column is the imposed one)
+        try:
+            ts = read_timeseries(run_dir)
+            rates = dict(zip(ts["step"].astype(int), ts["strain_rate_per_s"].astype(float)))
+        except (FileNotFoundError, KeyError, ValueError):
+            rates = None
+
+    def increment(step: int) -> float:
+        if rates is not None:
+            # a frame is always on a sample; elsewhere the nearest earlier sample's rate
+            rate = rates.get(int(step))
+            if rate is None:
+                earlier = [s for s in rates if s <= step]
+                rate = rates[max(earlier)] if earlier else 0.0
+            return rate * dt_of(step)
+        return protocol.strain_increment(time_of(step), dt_of(step))
+
+    return increment
+
+
 def per_atom_stress_totals(run_dir: str | Path) -> pd.DataFrame:
     """Per frame: -(sum over atoms of stress/atom) / V, in Pa, i.e. the symmetric pair
     virial W (xx yy zz xy xz yz; xy/xz/yz as LAMMPS tallies them: sum dx Fy, dx Fz, dy Fz)."""

@@ -77,7 +77,15 @@ from MDAnalysis.lib.mdamath import triclinic_vectors
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import breadth_first_order, connected_components
 
-from mrlammps.analyses.dumps import dump_frame_count, iter_frames, open_dump, step_dt_s, step_times_s, truncation_note
+from mrlammps.analyses.dumps import (
+    dump_frame_count,
+    iter_frames,
+    open_dump,
+    step_dt_s,
+    step_strain_increment,
+    step_times_s,
+    truncation_note,
+)
 from mrlammps.analyses.plots import subplots
 from mrlammps.model.derived import in_field, moment_magnitude, multibody_correction, zeeman_energy_J
 from mrlammps.model.kernels import (
@@ -681,6 +689,7 @@ class StructureAnalysis(AnalysisBase):
         self._zeeman_J = zeeman_energy_J(moment, self._scene.field.H_kA_per_m)
         # a staged run: the field (and moment) of the stage a frame is in
         self._protocol = Protocol(self._scene)
+        self._step_strain = step_strain_increment(self.run_dir, self._protocol)  # the one-step tilt lag
         self._moment_J_per_T = moment
         sliced = self._sliced_trajectory
         frames = list(sliced.frames) if hasattr(sliced, "frames") else list(range(sliced.start, sliced.stop, sliced.step))
@@ -744,7 +753,7 @@ class StructureAnalysis(AnalysisBase):
             return out
         _, box_lines, columns, data = frame64
         plate = plate_stress_per_atom(columns, data, box_lines, step, self._scene, self._contributions,
-                                      self._protocol.strain_increment(self._time_of(step), self._dt_of(step)))
+                                      self._step_strain(step))
         if plate is not None:
             lx, ly, lz = dump_box(box_lines)[1][:3]
             for name in CLASSES:
