@@ -501,3 +501,37 @@ def test_a_signal_with_the_last_sample_keeps_the_finished_run(tmp_path):
         summary = json.loads((out / "summary.json").read_text())
         assert summary["status"] == "completed", (sig, summary["status"], err)
         assert proc.returncode == 0, (sig, proc.returncode, err)
+
+
+def test_results_tell_a_running_run_and_a_killed_one_from_a_pending_one(tmp_path, capsys):
+    """A run without a summary is not always queued: one a process is writing into (its run
+    directory's lock is held) is "running", one whose process died without a summary (a
+    SIGKILL, a session's end) but left a checkpoint is "interrupted" (the sweep continues it).
+    Both with the simulated time they reached; a run never started stays "pending"."""
+    from mrlammps.studies.sweep import run_sweep
+    from mrlammps.studies.table import collect
+
+    out = tmp_path / "s"
+    matrix = matrix_file(tmp_path / "m.toml", axes='"friction.mu" = [0.5, 0.6]')
+    keys = list(run_sweep(matrix, out, jobs=1, progress=False)["key"])
+    for key in keys:
+        (out / "runs" / key / "summary.json").unlink()
+    reached = float(pd.read_csv(out / "runs" / keys[0] / "timeseries.csv")["time_s"].iloc[-1])
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time\nfrom mrlammps.record.rundir import run_dir_lock\n"
+         "with run_dir_lock(sys.argv[1]):\n    print('held', flush=True)\n    time.sleep(120)",
+         str(out / "runs" / keys[0])], stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        table = collect(out).set_index("key")
+        assert table.loc[keys[0], "status"] == "running"
+        assert table.loc[keys[1], "status"] == "interrupted"
+        assert table.loc[keys[0], "simulated_s"] == pytest.approx(reached)
+        capsys.readouterr()
+        assert main(["results", str(out)]) == 0
+        printed = capsys.readouterr().out
+        assert "running" in printed and "interrupted" in printed and "pending" not in printed
+    finally:
+        holder.kill()
+        holder.wait()
+    assert collect(out).set_index("key").loc[keys[0], "status"] == "interrupted"  # its process is gone

@@ -55,7 +55,7 @@ def cmd_sweep(args) -> int:
 def _results_text(table) -> str:
     axes = [c for c in table.columns if "." in c]
     shown = axes + ["status"]
-    for col in ("tau_plate_total_Pa", "tau_plate_total_Pa_sem", "tau_plate_total_Pa_ci95_halfwidth",
+    for col in ("simulated_s", "tau_plate_total_Pa", "tau_plate_total_Pa_sem", "tau_plate_total_Pa_ci95_halfwidth",
                 "tau_plate_total_Pa_n_eff", "tau_plate_total_Pa_stationary", "contact_number", "wall_s", "steps",
                 "estimated_wall_s"):
         if col in table.columns:

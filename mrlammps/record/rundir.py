@@ -223,6 +223,32 @@ def _open_locked(run_dir: Path, wait: bool):
         fh.close()
 
 
+def lock_is_held(run_dir: str | Path) -> bool | None:
+    """Whether some process holds ``run_dir``'s lock (a run or a sweep's worker is writing into
+    it), read from the kernel's table of locks (/proc/locks) without taking it: True or
+    False; None where that table cannot be read (not Linux)."""
+    try:
+        info = (Path(run_dir) / RUN_LOCK).stat()
+    except OSError:
+        return False
+    try:
+        table = Path("/proc/locks").read_text()
+    except OSError:
+        return None
+    for line in table.splitlines():
+        fields = line.split()
+        # "1: FLOCK  ADVISORY  WRITE 2426 fe:00:5457700 0 EOF"; a waiter's line has "->" after the number
+        if len(fields) < 6 or fields[1] != "FLOCK":
+            continue
+        try:
+            major, minor, inode = fields[5].split(":")
+            if int(inode) == info.st_ino and os.makedev(int(major, 16), int(minor, 16)) == info.st_dev:
+                return True
+        except ValueError:
+            continue
+    return False
+
+
 @contextlib.contextmanager
 def run_dir_lock(run_dir: str | Path, *, wait: bool = False):
     """The one lock of a run directory (created if needed), held while a run, a render or a

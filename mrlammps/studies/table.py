@@ -11,8 +11,9 @@ import numpy as np
 import pandas as pd
 
 from mrlammps.model.derived import mason_number
-from mrlammps.record.files import SCENE_FILE, atomic_write_with
+from mrlammps.record.files import CHECKPOINT_FILE, SCENE_FILE, TIMESERIES_CSV, atomic_write_with
 from mrlammps.record.run_record import RunRecord, RunRecordError
+from mrlammps.record.rundir import lock_is_held
 from mrlammps.scene.load import SceneError
 from mrlammps.scene.sizes import label_of
 from mrlammps.studies.manifest import read_manifest
@@ -44,6 +45,29 @@ def run_status(run_dir: Path) -> str | None:
     summary = read_summary(run_dir)
     status = summary.get("status") if summary else None
     return status if status in ("completed", "failed") else None
+
+
+def unfinished_state(run_dir: Path) -> dict[str, Any]:
+    """The status of a run without a summary: "running" (a process holds its lock),
+    "interrupted" (its process died without a summary, e.g. killed, but left a checkpoint the
+    sweep continues from), "unfinished" (a checkpoint, and whether a process still writes
+    cannot be told), else "pending" (not started, or a damaged summary: run anew); with the
+    simulated time it reached (``simulated_s``, the last sample of its time series)."""
+    held = lock_is_held(run_dir)
+    if held:
+        status = "running"
+    elif (run_dir / CHECKPOINT_FILE).exists() and not RunRecord.summary_path(run_dir).exists():
+        status = "interrupted" if held is False else "unfinished"
+    else:
+        return {"status": "pending"}
+    out: dict[str, Any] = {"status": status}
+    try:
+        times = pd.read_csv(run_dir / TIMESERIES_CSV, usecols=["time_s"])["time_s"]
+        if len(times):
+            out["simulated_s"] = float(times.iloc[-1])
+    except (OSError, ValueError, KeyError, pd.errors.EmptyDataError):
+        pass  # no sample written yet
+    return out
 
 
 def cell(value: Any) -> Any:
@@ -104,7 +128,7 @@ def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd
                 if isinstance(value, (int, float)) and name not in ("step", "time_s"):
                     row[f"structure_{name}"] = value
         else:
-            row["status"] = "pending"
+            row.update(unfinished_state(sweep_dir / run["dir"]))
         rows.append(row)
     return pd.DataFrame(rows)
 
