@@ -209,3 +209,37 @@ def test_a_density_enters_the_scene_hash_only_where_it_acts(make_scene):
         assert bare.content_hash() == dense.content_hash()
     assert make_scene(inertial()).content_hash() != make_scene(
         inertial({"material": {"density_kg_per_m3": IRON / 2}})).content_hash()
+
+
+@pytest.mark.parametrize("mindlin", ["capped", "uncapped"])
+def test_under_the_cap_the_adaptive_bound_covers_the_stiffest_spring_passed(make_scene, mindlin):
+    """With the normal-force cap, the capped Mindlin spring k_t = (2/7) min(K delta^1.5, F_cap) /
+    delta is stiffest at the cap overlap and softer beyond it. Every contact pushed deeper passes
+    the cap overlap, so the bound after a deep overlap must hold there: 0.34 d (the depth the
+    literal preset reached through the cap) gave a step 6.8x the stuck pair's bound at the cap
+    overlap (dt w0 = 2.4 > 2, unstable). And at small overlaps the force is taken at least
+    MIN_FORCE_FACTOR force units, as without the cap (the cap branch had no floor: 1.9e-7 s at
+    overlap 0, 90x the a-priori rotational-inertia bound)."""
+    from mrlammps.model.timestep import FORCE_MARGIN, MIN_FORCE_FACTOR, inertial_bound  # noqa: PLC0415
+
+    s = make_scene(inertial({"kinetics": {"normal_force_cap": 10.0, "mindlin_stiffness": mindlin},
+                             "field": {"H_kA_per_m": 171.0}, "friction": {"mu": 2.5}}))
+    dv = derive(s)
+    law = contact_law(s, dv)
+    k = dv.smallest_k_hertz
+    d_cap = (law.cap_N / k) ** (2 / 3)
+    at_cap = inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * k * math.sqrt(d_cap))
+    for overlap_d in (0.02, 0.05, 0.1, 0.34):
+        bound = contact_bound_from_overlap(dv, overlap_d, law)
+        if mindlin == "capped":  # the cap overlap is passed: the bound there, not at the deepest overlap
+            assert bound == pytest.approx(at_cap, rel=1e-9), overlap_d
+        else:  # uncapped Mindlin stiffens with the overlap: the bound at the margin's overlap
+            deep = FORCE_MARGIN ** (2 / 3) * overlap_d * dv.d
+            assert bound == pytest.approx(inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * k * math.sqrt(deep)),
+                                          rel=1e-9), overlap_d
+    # small overlaps: the force of MIN_FORCE_FACTOR force units, with the margin
+    f_floor = FORCE_MARGIN * MIN_FORCE_FACTOR * dv.force_unit
+    delta_floor = (f_floor / k) ** (2 / 3)
+    floor = inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * k * math.sqrt(min(delta_floor, d_cap)))
+    assert contact_bound_from_overlap(dv, 0.0, law) == pytest.approx(floor, rel=1e-9)
+    assert contact_bound_from_overlap(dv, 0.0, law) <= 1.5 * timestep_bounds(s, dv)["rotational inertia"]

@@ -207,9 +207,11 @@ def contact_bound_from_overlap(dv: Derived, max_overlap_d: float, law: ContactLa
     above the cap the normal force is constant (stiffness zero), so the normal spring is at most
     as stiff as Hertz at the cap force, however deep the overlap. What does grow with the overlap
     is the uncapped Mindlin spring, k_t = (2/7) K sqrt(delta) (F = K delta^1.5), bounded by the
-    overlap itself; the capped one, (2/7) min(F_hertz, F_cap) / delta, falls above the cap. The
-    bound is the tighter of the two (the Mindlin one at the overlap that the force margin implies,
-    FORCE_MARGIN^(2/3) x the largest overlap), so it stays finite whatever the overlap."""
+    overlap itself; the capped one, (2/7) min(F_hertz, F_cap) / delta, is stiffest at the cap
+    overlap, which every deeper contact has passed. The bound is the tighter of the two (the
+    Mindlin one at the overlap that the force margin implies, FORCE_MARGIN^(2/3) x the largest
+    overlap, at least that of MIN_FORCE_FACTOR force units, and for the capped spring at most the
+    cap overlap), so it stays finite whatever the overlap."""
     # polydisperse: the overlap taken on a pair of the smallest spheres, the least stable one
     # at a given overlap (rate k_eff (1/xi_i + 1/xi_j) ~ R_eff^(-1/2)); equal spheres: as before
     k = dv.smallest_k_hertz
@@ -226,10 +228,14 @@ def contact_bound_from_overlap(dv: Derived, max_overlap_d: float, law: ContactLa
             bound = min(bound, inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * f_est / delta))
         return bound
     k_normal = 1.5 * k ** (2 / 3) * min(f_est, law.cap_N) ** (1 / 3)
-    delta = max(FORCE_MARGIN ** (2 / 3) * max(max_overlap_d, 0.0) * dv.d, 1e-300)
-    f_hertz = k * delta**1.5
-    f_mindlin = min(f_hertz, law.cap_N) if law.capped_mindlin else f_hertz
-    k_mindlin = MINDLIN_RATIO * f_mindlin / delta
+    # The Mindlin spring at the Hertz overlap of f_est (FORCE_MARGIN^(2/3) x the largest overlap,
+    # or that of MIN_FORCE_FACTOR force units): k_t = (2/7) K sqrt(delta). The capped spring,
+    # (2/7) min(K delta^1.5, F_cap) / delta, is stiffest at the cap overlap and softer beyond;
+    # every contact pushed deeper passes the cap overlap, so the bound holds there.
+    delta = (f_est / k) ** (2 / 3)
+    if law.capped_mindlin:
+        delta = min(delta, (law.cap_N / k) ** (2 / 3))
+    k_mindlin = MINDLIN_RATIO * k * math.sqrt(delta)
     bound = CONTACT_SAFETY * dv.smallest_drag / max(k_normal, k_mindlin * law.tangential_rate)
     if law.rotational_mass_kg is not None:
         bound = min(bound, inertial_bound(law.rotational_mass_kg, k_mindlin))
