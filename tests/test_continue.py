@@ -228,3 +228,35 @@ def test_a_checkpoint_of_before_a_new_field_is_still_its_scene():
     assert continuation_identity(load_scene(None, ["kinetics.rotation=none", "friction.mu=2.5"])) == "b37f6b7e0dc208cc"
     # set, a new field makes another scene
     assert continuation_identity(load_scene(None, ["system.box_aspect=[1, 1, 2]"])) != "dab20d825081479c"
+
+
+def test_a_run_that_reads_a_user_file_continues(tmp_path):
+    """A run with a magnetization table keeps its own copy of the table, and its scene.toml
+    names the copy; the checkpoint was taken with the user's path. The identity is of the
+    table's content, not of where it lies, so the run continues (it was refused: 'scene.toml
+    is not the scene of the checkpoint', and a resumed sweep started it again from zero). The
+    same for the diameter list of a polydisperse scene."""
+    from mrlammps.record.checkpoint import continuation_identity  # noqa: PLC0415
+    from mrlammps.record.rundir import write_resolved_scene  # noqa: PLC0415
+    from mrlammps.record.run_record import RunRecord  # noqa: PLC0415
+
+    H = np.linspace(0.0, 400e3, 41)
+    table = tmp_path / "fk.csv"
+    table.write_text("H_A_per_m,M_A_per_m\n" + "".join(f"{float(h)!r},{float(1.6e6 * h / (h + 50e3))!r}\n" for h in H))
+    extra = ['field.magnetization="table"', f'field.magnetization_table="{table}"']
+    planned = scene(extra, INTERVALS, 0)
+    whole = run_scene(planned, tmp_path / "whole")
+    stopped = run_scene(planned, tmp_path / "first", stop=StopRequest(requested=True))  # Ctrl-C at once
+    assert whole.ok and stopped.status == "interrupted"
+    continued = continue_run(tmp_path / "first", time_s=planned.run.time_s)
+    assert continued.ok
+    assert_same_series(whole.timeseries, continued.timeseries)
+
+    rng = np.random.default_rng(3)
+    sizes = tmp_path / "sizes.csv"
+    sizes.write_text("diameter_m\n" + "\n".join(f"{x:.6g}" for x in rng.uniform(2e-7, 4e-7, 400)))
+    poly = load_scene(None, ["system.n_particles=400",
+                             f'material.size_distribution={{kind = "list", diameters_csv = "{sizes}"}}'])
+    (tmp_path / "poly").mkdir()
+    write_resolved_scene(poly, tmp_path / "poly")
+    assert continuation_identity(RunRecord(tmp_path / "poly", {}).scene) == continuation_identity(poly)

@@ -84,10 +84,7 @@ CONTINUATION_FIELDS = ("time_s", "average_from_s", "sample_every_steps", "dump_f
 
 def continuation_identity(scene) -> str:
     """A hash of ``scene`` without CONTINUATION_FIELDS: a run continues only the scene it ran."""
-    data = scene.resolved()
-    for (section, key), default in CONTINUATION_NEUTRAL_DEFAULTS.items():  # newer fields at their default
-        if key in data[section] and data[section][key] == default:
-            del data[section][key]
+    data = scene.identity_data(CONTINUATION_NEUTRAL_DEFAULTS)  # newer fields at their default, files by content
     data["run"] = {k: v for k, v in data["run"].items() if k not in CONTINUATION_FIELDS}
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
 

@@ -797,30 +797,33 @@ class Scene(_Section):
                 k: v for k, v in data["material"]["size_distribution"].items() if v is not None}
         return data
 
-    def content_hash(self) -> str:
-        """Stable hash of the resolved scene (keys runs and decks). Fields added after a
-        scene format was in use are left out while at their default (which reproduces the
-        earlier physics), so that adding them does not change the hash of existing scenes."""
+    def identity_data(self, neutral_defaults: dict[tuple[str, str], Any]) -> dict[str, Any]:
+        """The resolved scene as what makes its physics: the fields of ``neutral_defaults``
+        left out while at their default, the density where it acts on nothing, and each user
+        file (a magnetization table, a diameter list) by its content, not where it lies (a run's
+        own copy, record.rundir.write_resolved_scene, is the same scene as its source)."""
         data = self.resolved()
-        for (section, key), default in _HASH_NEUTRAL_DEFAULTS.items():
+        for (section, key), default in neutral_defaults.items():
             if key in data[section] and data[section][key] == default:
                 del data[section][key]
         if self.kinetics.rotation != "inertial":  # the density acts on inertial rotation only
             data["material"].pop("density_kg_per_m3", None)
-        if self.field.magnetization_table is not None:  # the table's content, not where it lies
-
-            # a run's own copy (record.rundir.write_resolved_scene) is the same scene as its source
+        if self.field.magnetization_table is not None:
             del data["field"]["magnetization_table"]
             data["field"]["magnetization_table_sha256"] = table_digest(self.field.magnetization_table)
         if self.material.size_distribution is not None and self.material.size_distribution.diameters_csv:
-
-            del data["material"]["size_distribution"]["diameters_csv"]  # its content, not where it lies
+            del data["material"]["size_distribution"]["diameters_csv"]
             data["material"]["size_distribution"]["diameters_csv_sha256"] = csv_digest(
                 self.material.size_distribution.diameters_csv)
+        return data
+
+    def content_hash(self) -> str:
+        """Stable hash of the resolved scene (keys runs and decks). Fields added after a
+        scene format was in use are left out while at their default (which reproduces the
+        earlier physics), so that adding them does not change the hash of existing scenes."""
+        data = self.identity_data(_HASH_NEUTRAL_DEFAULTS)
         blob = json.dumps(data, sort_keys=True).encode()
         return hashlib.sha256(blob).hexdigest()[:16]
-
-
 
 
 # Later fields whose default is the earlier behaviour (see Scene.content_hash).
