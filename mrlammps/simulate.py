@@ -50,7 +50,7 @@ from mrlammps.engine.summary import run_summary, start_time
 from mrlammps.record.checkpoint import (
     Checkpoint,
     CheckpointError,
-    continuation_identity,
+    is_scene_of,
     rows_up_to,
 )
 from mrlammps.record.files import (
@@ -247,7 +247,7 @@ def check_continuable(run_dir: Path, scene: Scene, checkpoint: Checkpoint, time_
     if summary.get("status") == "failed":
         raise CheckpointError(f"{run_dir}: the run failed ({summary.get('error')}); its last checkpoint "
                               f"(step {checkpoint.step}) would only lead there again: change the scene and run it anew")
-    if continuation_identity(scene) != checkpoint.scene_hash:
+    if not is_scene_of(scene, checkpoint.scene_hash):
         raise CheckpointError(f"{run_dir}: scene.toml is not the scene of the checkpoint (changed since?): a run "
                               "continues only with the scene it ran")
     if checkpoint.physics_version != PHYSICS_VERSION:

@@ -222,12 +222,13 @@ def test_a_checkpoint_of_before_a_new_field_is_still_its_scene():
     """A field added to the scene later, at its default, leaves the continuation identity alone:
     a checkpoint written before it existed is continued (and a sweep resumes it). The values are
     those commit e7f1d65 (before material.density_kg_per_m3 and system.box_aspect) wrote."""
-    from mrlammps.record.checkpoint import continuation_identity
+    from mrlammps.record.checkpoint import is_scene_of
 
-    assert continuation_identity(load_scene()) == "dab20d825081479c"
-    assert continuation_identity(load_scene(None, ["kinetics.rotation=none", "friction.mu=2.5"])) == "b37f6b7e0dc208cc"
+    assert is_scene_of(load_scene(), "dab20d825081479c")
+    assert is_scene_of(load_scene(None, ["kinetics.rotation=none", "friction.mu=2.5"]), "b37f6b7e0dc208cc")
     # set, a new field makes another scene
-    assert continuation_identity(load_scene(None, ["system.box_aspect=[1, 1, 2]"])) != "dab20d825081479c"
+    assert not is_scene_of(load_scene(None, ["system.box_aspect=[1, 1, 2]"]), "dab20d825081479c")
+    assert not is_scene_of(load_scene(None, ["friction.mu=2.5"]), "dab20d825081479c")
 
 
 def test_a_run_that_reads_a_user_file_continues(tmp_path):
@@ -260,3 +261,26 @@ def test_a_run_that_reads_a_user_file_continues(tmp_path):
     (tmp_path / "poly").mkdir()
     write_resolved_scene(poly, tmp_path / "poly")
     assert continuation_identity(RunRecord(tmp_path / "poly", {}).scene) == continuation_identity(poly)
+
+
+def test_an_oscillatory_continuation_killed_before_its_first_checkpoint_continues_again(tmp_path):
+    """continue writes the longer scene (shear.periods = 4) as scene.toml before LAMMPS starts;
+    killed before its first new checkpoint, the directory holds that scene beside the old
+    checkpoint (periods = 2). The number of periods is the run's length, as run.time_s is, so
+    the run still continues (it was refused: 'scene.toml is not the scene of the checkpoint')."""
+    from mrlammps.record.checkpoint import Checkpoint  # noqa: PLC0415
+    from mrlammps.record.rundir import write_resolved_scene  # noqa: PLC0415
+    from mrlammps.record.run_record import RunRecord  # noqa: PLC0415
+    from mrlammps.simulate import check_continuation, continued_scene  # noqa: PLC0415
+
+    osc = ['shear.mode="oscillatory"', "shear.strain_amplitude=0.2", "shear.frequency_Hz=200", "run.dump_frames=0"]
+    base = [b for b in BASE if not b.startswith("run.sample_every_steps")]
+    part = run_scene(load_scene(None, base + osc + ["shear.periods=2"]), tmp_path / "part")
+    assert part.ok
+    # what continue_run does before LAMMPS starts, and where a SIGKILL would leave it
+    longer = continued_scene(RunRecord(tmp_path / "part", {}).scene, Checkpoint.load(tmp_path / "part"),
+                             4 / 200, None, resolve_plugin()[0])
+    write_resolved_scene(longer, tmp_path / "part")
+    assert check_continuation(tmp_path / "part", 4 / 200).shear.periods == 4
+    continued = continue_run(tmp_path / "part", time_s=4 / 200)
+    assert continued.ok and len(continued.timeseries) > len(part.timeseries)

@@ -82,11 +82,22 @@ CONTINUATION_FIELDS = ("time_s", "average_from_s", "sample_every_steps", "dump_f
                        "max_time_s")
 
 
-def continuation_identity(scene) -> str:
-    """A hash of ``scene`` without CONTINUATION_FIELDS: a run continues only the scene it ran."""
+def continuation_identity(scene, *, with_periods: bool = False) -> str:
+    """A hash of ``scene`` without CONTINUATION_FIELDS and without shear.periods (an
+    oscillatory run's length, which a continuation rewrites as it does run.time_s): a run
+    continues only the scene it ran. ``with_periods``: the identity checkpoints were written
+    with before periods were left out."""
     data = scene.identity_data(CONTINUATION_NEUTRAL_DEFAULTS)  # newer fields at their default, files by content
     data["run"] = {k: v for k, v in data["run"].items() if k not in CONTINUATION_FIELDS}
+    if not with_periods:
+        data["shear"].pop("periods", None)
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:16]
+
+
+def is_scene_of(scene, scene_hash: str) -> bool:
+    """Whether a checkpoint of identity ``scene_hash`` is of ``scene`` (also one written before
+    shear.periods was left out of the identity)."""
+    return scene_hash in (continuation_identity(scene), continuation_identity(scene, with_periods=True))
 
 
 def other_restart(name: str) -> str:

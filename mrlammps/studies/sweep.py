@@ -30,9 +30,10 @@ import sys
 import threading
 import time
 import uuid
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor, as_completed, wait
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import pandas as pd
 from tqdm import tqdm
@@ -58,12 +59,18 @@ from mrlammps.engine.parallel import (
     run_on_ranks,
 )
 from mrlammps.engine.plugin.build import resolve_plugin
-from mrlammps.record.checkpoint import Checkpoint, CheckpointError, continuation_identity
+from mrlammps.record.checkpoint import Checkpoint, CheckpointError, is_scene_of
 from mrlammps.record.run_record import RunRecord
 from mrlammps.record.rundir import RUN_LOCK, clear_run_dir, holds_run, run_dir_lock
 from mrlammps.scene.load import SceneError, scene_from_dict
 from mrlammps.simulate import continue_run, prepare, run_scene
-from mrlammps.studies.manifest import RUNS, keep_matrix_file, manifest_for, read_manifest, write_manifest
+from mrlammps.studies.manifest import (
+    RUNS,
+    keep_matrix_file,
+    manifest_for,
+    read_manifest,
+    write_manifest,
+)
 from mrlammps.studies.matrix import Matrix, MatrixError, RunSpec, expand, load_matrix
 from mrlammps.studies.optima import write_optima
 from mrlammps.studies.table import (
@@ -101,7 +108,7 @@ def _stop_on_event(name: str | None):
     if name is None:
         yield None
         return
-    from distributed import Event  # noqa: PLC0415  (Dask: optional)
+    from distributed import Event
 
     event, stop, done = Event(name), StopRequest(), threading.Event()
     if event.is_set():
@@ -177,7 +184,7 @@ def _continue_where_it_stopped(scene_data: dict[str, Any], run_dir: Path, status
         # scene.toml against it, the versions and the run's status), and it has a part left
         # to run (a checkpoint at the end with a damaged summary: the run starts anew)
         point = Checkpoint.load(run_dir)
-        if point.scene_hash != continuation_identity(scene) or not point.time_s < scene.run.time_s:
+        if not is_scene_of(scene, point.scene_hash) or not point.time_s < scene.run.time_s:
             return None
         result = continue_run(run_dir, time_s=scene.run.time_s, stop=stop, threads=threads)
     except (CheckpointError, SceneError, DeckError):
@@ -237,7 +244,7 @@ class _DaskExecutor:
 
     def __init__(self, address: str):
         try:
-            from distributed import Client, Event  # noqa: PLC0415
+            from distributed import Client, Event
         except ImportError as exc:
             raise MatrixError('--scheduler needs Dask: pip install "dask[distributed]" '
                               '(in the mrlammps source checkout: pip install ".[cluster]")') from exc
@@ -254,7 +261,7 @@ class _DaskExecutor:
         return self.client.submit(fn, *args, stop_event=self.stop_event, pure=False)
 
     def as_completed(self, futures):
-        from distributed import as_completed  # noqa: PLC0415
+        from distributed import as_completed
 
         return as_completed(futures)
 
@@ -265,7 +272,7 @@ class _DaskExecutor:
         """Ctrl-C: set the stop event and wait up to ``timeout_s`` for every run to stop (at
         its next sample) or to return unstarted; those still going are left running on the
         cluster (``still_running``): their summaries will tell how they ended."""
-        from distributed import wait as dask_wait  # noqa: PLC0415
+        from distributed import wait as dask_wait
 
         self._event.set()
         try:
@@ -409,7 +416,7 @@ def pending_runs(sweep_dir: Path, specs: list[RunSpec], retry_failed: bool) -> l
     return todo
 
 
-def _run_all(executor, bar: "SweepProgress", todo: list[RunSpec], rank_of: dict[str, tuple[int, int]],
+def _run_all(executor, bar: SweepProgress, todo: list[RunSpec], rank_of: dict[str, tuple[int, int]],
              sweep_dir: Path, matrix: Matrix, retry_failed: bool,
              on_event) -> tuple[list[RunSpec], list[RunSpec]] | None:
     """Submit ``todo`` to ``executor`` and record each run as it finishes (table, optima,
