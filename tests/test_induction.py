@@ -292,3 +292,22 @@ def test_a_run_with_stalled_refreshes_counts_them_and_says_so(make_scene, tmp_pa
     assert ts["induction_stalled_refreshes"].sum() >= 1 and (ts["induction_stalled_max_change"] <= 0.9).all()
     note = next(n for n in result.summary["notes"] if "stalled" in n)
     assert f"{int(ts['induction_stalled_refreshes'].sum())} refresh(es) stalled" in note and "accepted up to 0.9" in note
+
+
+def test_a_run_stopped_by_a_stalled_refresh_says_what_to_change(make_scene, tmp_path, monkeypatch):
+    """A refresh that stalls above STALL_ACCEPT stops the run (fix mr/induction's error); the
+    summary says what blew up in words and what to change (the tolerance, the refresh interval,
+    another seed), not only 'see log.lammps'."""
+    from mrlammps.deck.physics import dipoles
+    from mrlammps.simulate import run_scene
+
+    monkeypatch.setattr(dipoles, "MAX_ITERATIONS", 3)
+    monkeypatch.setattr(dipoles, "STALL_ACCEPT", 0.0)
+    scene = stall_scene(make_scene)
+    scene = scene.model_copy(update={"run": scene.run.model_copy(update={"time_s": 2e-5})})
+    result = run_scene(scene, tmp_path / "stopped", progress=False)
+    assert result.status == "failed"
+    error = result.summary["error"]
+    assert "mutual induction stalled" in error and "after 3 iterations" in error
+    assert "field.induction_tolerance" in error and "field.induction_every_steps" in error
+    assert "See log.lammps" not in error

@@ -4,6 +4,7 @@ forces, a runaway overlap, LAMMPS errors explained in the scene's own terms."""
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 
@@ -132,6 +133,18 @@ def explain_lammps_error(message: str, deck: Deck, dt_s: float | None = None, *,
             "two spheres came closer than 0.5 d (the van der Waals table's inner end)",
             f"The integration blew up: the contacts are too soft for the forces ({contact_advice(deck)}), "
             f"or {step_advice(deck, dt_s)}.",
+        )
+    stall = re.search(r"mutual induction did not converge in (\d+) iterations \(relative change ([0-9.eE+-]+)", message)
+    if stall:
+        accepted = re.search(r"accepted up to ([0-9.eE+-]+)", message)
+        above = f", above the {accepted.group(1)} a stalled refresh is taken at" if accepted else ""
+        return (
+            f"a refresh of the mutual induction stalled: not at its tolerance after {stall.group(1)} iterations, "
+            f"the last relative change {stall.group(2)}{above} (the moments of spheres deep in contact can cycle "
+            "between near-solutions)",
+            "Raise field.induction_tolerance (a refresh is then taken at that change), refresh more often "
+            "(field.induction_every_steps: the moments start nearer their solution), or rerun with another "
+            "system.seed; the run's samples up to here are kept.",
         )
     if "Lost atoms" in message or "Out of range atoms" in message:
         return ("atoms were lost (moved too far in one step)",
