@@ -41,6 +41,7 @@ from mrlammps.deck.build import (
     quotable_path,
 )
 from mrlammps.deck.errors import DeckError
+from mrlammps.engine.environment import this_engine_fingerprint
 from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.parallel import check_parallel, mpi_world
 from mrlammps.engine.plugin.build import resolve_plugin, sources_sha256
@@ -253,6 +254,11 @@ def check_continuable(run_dir: Path, scene: Scene, checkpoint: Checkpoint, time_
     if checkpoint.physics_version != PHYSICS_VERSION:
         raise CheckpointError(f"{run_dir}: the checkpoint is of physics version {checkpoint.physics_version}, this "
                               f"package computes version {PHYSICS_VERSION}: run the scene anew")
+    if checkpoint.engine_fingerprint not in (None, this_engine_fingerprint()):
+        raise CheckpointError(f"{run_dir}: the checkpoint was written by another version of the engine (its modules, "
+                              "deck templates or LAMMPS differ from this installation's: the continued part would "
+                              "follow other rules than the part that ran): run the scene anew, or continue it with "
+                              "the version that ran it")
     if checkpoint.plugin_sources_sha256 not in (None, sources_sha256()):
         raise CheckpointError(f"{run_dir}: the checkpoint was written by another build of the package plugin, whose "
                               "styles keep their state in the restart file in their own way: run the scene anew")

@@ -284,3 +284,26 @@ def test_an_oscillatory_continuation_killed_before_its_first_checkpoint_continue
     assert check_continuation(tmp_path / "part", 4 / 200).shear.periods == 4
     continued = continue_run(tmp_path / "part", time_s=4 / 200)
     assert continued.ok and len(continued.timeseries) > len(part.timeseries)
+
+
+def test_a_checkpoint_of_another_engine_is_refused(tmp_path, capsys):
+    """A sweep never reuses a run after any module, template or the LAMMPS version changed
+    (the run key's engine fingerprint); a continuation must not silently go on under other
+    rules either (a changed time-step policy or deck would make one run of two engines). The
+    checkpoint keeps the fingerprint; another one is refused in one line; a checkpoint written
+    before it was kept (no fingerprint) still continues."""
+    from mrlammps.studies.matrix import engine_fingerprint  # noqa: PLC0415
+
+    planned = scene([], INTERVALS, 0)
+    stopped = run_scene(planned, tmp_path / "run", stop=StopRequest(requested=True))
+    assert stopped.status == "interrupted"
+    path = tmp_path / "run" / "checkpoint.json"
+    point = json.loads(path.read_text())
+    assert point["engine_fingerprint"] == engine_fingerprint()
+    path.write_text(json.dumps({**point, "engine_fingerprint": "0" * 64}))
+    end = f"{planned.run.time_s * 1e3!r}ms"
+    assert main(["continue", str(tmp_path / "run"), "--time", end, "--quiet", "--threads", "1"]) == 2
+    err = capsys.readouterr().err
+    assert "another version of the engine" in err and "Traceback" not in err
+    path.write_text(json.dumps({k: v for k, v in point.items() if k != "engine_fingerprint"}))
+    assert main(["continue", str(tmp_path / "run"), "--time", end, "--quiet", "--threads", "1"]) == 0

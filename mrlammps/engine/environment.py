@@ -3,12 +3,17 @@
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import importlib.metadata as md
 import json
 import platform
 import subprocess
 from pathlib import Path
 from typing import Any
+
+from mrlammps import PHYSICS_VERSION
+from mrlammps.deck import rendering
 
 PACKAGE_DIR = Path(__file__).resolve().parents[1]  # mrlammps/
 # Written into the package by setup.py's build_py when it is built from a git checkout
@@ -88,3 +93,46 @@ def describe_lammps(lmp) -> dict[str, Any]:
         "integer_sizes": {name: int(lmp.extract_setting(name)) for name in ("bigint", "tagint", "imageint")},
         "os_and_compiler": lmp.get_os_info(),
     }
+
+
+# The engine's identity: what a sweep keys runs on and a checkpoint is continued under.
+RESULT_LAYERS = ("scene", "model", "record", "deck", "engine")
+RESULT_MODULES = ("__init__.py", "simulate.py")  # PHYSICS_VERSION; the run itself
+ENGINE_SOURCES = {".py", ".j2", ".cpp", ".h", ".toml"}
+
+
+def engine_files(package: Path | None = None) -> dict[str, Path]:
+    """The files besides the scene that decide a run's result, by name: every module of the
+    layers a run passes through (RESULT_LAYERS, RESULT_MODULES; their data files such as the
+    default scene and the plugin's C++ sources included) and the deck templates. ``package``:
+    the mrlammps folder to look at (default: this installation's)."""
+    package = PACKAGE_DIR if package is None else Path(package)
+    files = {name: package / name for name in RESULT_MODULES}
+    for layer in RESULT_LAYERS:
+        files.update({f.relative_to(package).as_posix(): f for f in sorted((package / layer).rglob("*"))
+                      if f.is_file() and f.suffix in ENGINE_SOURCES and "__pycache__" not in f.parts})
+    files.update({f"templates/{f.name}": f for f in sorted(rendering.template_dir(package).iterdir())
+                  if f.suffix == ".j2"})
+    return files
+
+
+def engine_fingerprint(package: Path | None = None) -> str:
+    """Hash of everything besides the scene that decides a run's result: the physics version,
+    the LAMMPS version and the contents of ``engine_files`` (a run is never reused after any
+    of them changed; the same files in another place give the same hash)."""
+    h = hashlib.sha256(f"physics {PHYSICS_VERSION}".encode())
+    try:
+        h.update(md.version("lammps").encode())
+    except md.PackageNotFoundError:
+        pass
+    for name, path in engine_files(package).items():
+        h.update(name.encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
+
+
+@functools.lru_cache(maxsize=1)
+def this_engine_fingerprint() -> str:
+    """engine_fingerprint() of this installation, once per process (its files do not change
+    under a running process)."""
+    return engine_fingerprint()
+

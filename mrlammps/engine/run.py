@@ -18,14 +18,14 @@ from typing import Any
 
 from mrlammps import PHYSICS_VERSION, __version__
 from mrlammps.deck.build import Deck
-from mrlammps.engine.environment import describe_lammps
+from mrlammps.engine.control import StressControl
+from mrlammps.engine.environment import describe_lammps, this_engine_fingerprint
 from mrlammps.engine.health import SimulationFailed, check_health, explain_lammps_error
 from mrlammps.engine.induction import make_induction
 from mrlammps.engine.interrupts import StopRequest, stop_requests
 from mrlammps.engine.lammps_loader import lammps_module, new_instance
 from mrlammps.engine.parallel import ParallelUnsupported, check_parallel, mpi_world
 from mrlammps.engine.plugin.build import sources_sha256
-from mrlammps.engine.control import StressControl
 from mrlammps.engine.sampler import Sampler, timeseries_columns
 from mrlammps.engine.stepping import TimeStepper
 from mrlammps.model.induction import InductionNotConverged
@@ -279,7 +279,8 @@ def _write_checkpoint(lmp, deck: Deck, run_dir: Path, state: _RunState, rank: in
                        stepper=stepper.state(), scene_hash=continuation_identity(deck.scene),
                        lammps_version=int(lmp.version()), mrlammps=__version__, physics_version=PHYSICS_VERSION,
                        plugin_sources_sha256=sources_sha256() if deck.plugin_path else None,
-                       segments=state.resume.segments if state.resume else []).save(run_dir)
+                       segments=state.resume.segments if state.resume else [],
+                       engine_fingerprint=this_engine_fingerprint()).save(run_dir)
     except Exception as exc:  # noqa: BLE001 - LAMMPS's write error, or the JSON's OSError
         state.checkpoint_written = {"error": f"no checkpoint at step {state.steps_done}: {exc}"}
         return

@@ -53,6 +53,7 @@ class Checkpoint:
     physics_version: int | str | None = None
     plugin_sources_sha256: str | None = None  # the plugin whose styles wrote their state in the restart file
     format: int = CHECKPOINT_FORMAT
+    engine_fingerprint: str | None = None  # engine.environment.engine_fingerprint of the engine that ran
     segments: list[dict[str, Any]] = field(default_factory=list)  # earlier parts of a continued run
 
     def save(self, run_dir: str | Path) -> Path:

@@ -4,7 +4,6 @@ each keyed by its resolved scene and the engine that runs it."""
 from __future__ import annotations
 
 import hashlib
-import importlib.metadata
 import itertools
 import json
 from dataclasses import asdict, dataclass, field
@@ -13,8 +12,13 @@ from typing import Any
 
 import tomllib
 
-from mrlammps import PHYSICS_VERSION
-from mrlammps.deck import rendering
+from mrlammps.engine.environment import (  # noqa: F401  (the run key's engine part; re-exported)
+    ENGINE_SOURCES,
+    RESULT_LAYERS,
+    RESULT_MODULES,
+    engine_files,
+    engine_fingerprint,
+)
 from mrlammps.scene.load import (
     DEFAULT_SCENE,
     PATH_FIELDS,
@@ -117,40 +121,6 @@ def _check_shapes(path: Path, data: dict[str, Any]) -> None:
 
 # What a run passes through (docs/architecture.md): every module of these layers can change
 # a result, so every one is hashed into the run key, by rule rather than by a hand-kept list.
-RESULT_LAYERS = ("scene", "model", "record", "deck", "engine")
-RESULT_MODULES = ("__init__.py", "simulate.py")  # PHYSICS_VERSION; the run itself
-ENGINE_SOURCES = {".py", ".j2", ".cpp", ".h", ".toml"}
-
-
-def engine_files(package: Path | None = None) -> dict[str, Path]:
-    """The files besides the scene that decide a run's result, by name: every module of the
-    layers a run passes through (RESULT_LAYERS, RESULT_MODULES; their data files such as the
-    default scene and the plugin's C++ sources included) and the deck templates. ``package``:
-    the mrlammps folder to look at (default: this installation's)."""
-    package = Path(__file__).resolve().parents[1] if package is None else Path(package)
-    files = {name: package / name for name in RESULT_MODULES}
-    for layer in RESULT_LAYERS:
-        files.update({f.relative_to(package).as_posix(): f for f in sorted((package / layer).rglob("*"))
-                      if f.is_file() and f.suffix in ENGINE_SOURCES and "__pycache__" not in f.parts})
-    files.update({f"templates/{f.name}": f for f in sorted(rendering.template_dir(package).iterdir())
-                  if f.suffix == ".j2"})
-    return files
-
-
-def engine_fingerprint(package: Path | None = None) -> str:
-    """Hash of everything besides the scene that decides a run's result: the physics version,
-    the LAMMPS version and the contents of ``engine_files`` (a run is never reused after any
-    of them changed; the same files in another place give the same hash)."""
-    h = hashlib.sha256(f"physics {PHYSICS_VERSION}".encode())
-    try:
-        h.update(importlib.metadata.version("lammps").encode())
-    except importlib.metadata.PackageNotFoundError:
-        pass
-    for name, path in engine_files(package).items():
-        h.update(name.encode() + b"\0" + path.read_bytes())
-    return h.hexdigest()
-
-
 def run_key(scene_data: dict[str, Any], fingerprint: str) -> str:
     blob = json.dumps(scene_data, sort_keys=True) + fingerprint
     return hashlib.sha256(blob.encode()).hexdigest()[:16]
