@@ -311,3 +311,48 @@ def test_a_run_stopped_by_a_stalled_refresh_says_what_to_change(make_scene, tmp_
     assert "mutual induction stalled" in error and "after 3 iterations" in error
     assert "field.induction_tolerance" in error and "field.induction_every_steps" in error
     assert "See log.lammps" not in error
+
+
+def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_scene, plugin_path, tmp_path,
+                                                                          monkeypatch):
+    """accept_drift F: a warm refresh that stalls is also taken when its last change is at most F
+    times its first one, the drift of the moments since the last refresh (the error the steps
+    before it ran with): it leaves the moments 1/F times nearer their solution than the schedule
+    had them. Not for the first solve of a run (its first change is from the uniform moments)."""
+    from mrlammps.engine.lammps_loader import new_instance
+
+    deck = build_deck(stall_scene(make_scene), plugin_path)
+    deck.write(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    fix = next(x for x in deck.text.splitlines() if x.startswith("fix             induction"))
+    assert "accept_drift 0.25" in fix
+    base = fix.replace(" maxiter 2000 accept 0.001", "").replace(" accept_drift 0.25", "")
+    lmp = new_instance()
+    try:
+        # the first solve converges (maxiter 2000); then 50 steps and a warm refresh of 3 iterations
+        lmp.commands_string(deck.body.replace(fix, base + " maxiter 2000 accept 0"))
+        lmp.command("run 0 post no")
+        lmp.command("unfix induction")  # the same fix on the solved moments, stalling after 3 iterations
+        lmp.command(base + " maxiter 3 accept 0 accept_drift 1.0 keep yes")
+        lmp.command("run 50 post no")
+        vector = [float(lmp.extract_fix("induction", 0, 1, k)) for k in range(10)]
+        assert vector[8] >= 1 and vector[9] > 1e-8  # refreshes taken stalled, below their drift
+    finally:
+        lmp.close()
+    lmp = new_instance()
+    try:
+        lmp.commands_string(deck.body.replace(fix, base + " maxiter 2000 accept 0"))
+        lmp.command("run 0 post no")
+        lmp.command("unfix induction")
+        lmp.command(base + " maxiter 3 accept 0 accept_drift 0.0 keep yes")
+        with pytest.raises(Exception, match=r"did not converge in 3 iterations"):
+            lmp.command("run 50 post no")
+    finally:
+        lmp.close()
+    lmp = new_instance()
+    try:  # the first solve has no drift to measure against: a stall there stops
+        lmp.commands_string(deck.body.replace(fix, base + " maxiter 3 accept 0 accept_drift 1.0"))
+        with pytest.raises(Exception, match=r"did not converge in 3 iterations"):
+            lmp.command("run 0 post no")
+    finally:
+        lmp.close()

@@ -18,7 +18,7 @@ from mrlammps.engine.environment import describe_environment, package_source
 from mrlammps.engine.plugin.build import plugin_provenance
 from mrlammps.engine.run import RunOutcome
 from mrlammps.model.derived import at_rate, in_field, mason_number
-from mrlammps.model.induction import STALL_ACCEPT
+from mrlammps.model.induction import STALL_ACCEPT, STALL_DRIFT_FRACTION
 from mrlammps.model.units import Units
 from mrlammps.record.files import (
     DECK_FILE,
@@ -210,8 +210,9 @@ def _stall_note(frame: pd.DataFrame) -> list[str]:
     if n == 0:
         return []
     return [f"mutual induction: {n} refresh(es) stalled before the tolerance and were taken at a relative change of "
-            f"at most {float(frame['induction_stalled_max_change'].max()):.3g} (accepted up to {STALL_ACCEPT:g}, a "
-            "quarter of the moments' drift between refreshes; column induction_stalled_refreshes)"]
+            f"at most {float(frame['induction_stalled_max_change'].max()):.3g} (accepted up to {STALL_ACCEPT:g}, or "
+            f"{STALL_DRIFT_FRACTION:g} of the refresh's own drift since the last one; column "
+            "induction_stalled_refreshes)"]
 
 
 def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[str]:

@@ -43,11 +43,15 @@ MAX_ITERATIONS = 2000
 
 # A refresh that stalls (has not reached the tolerance in MAX_ITERATIONS iterations: the moments
 # of deeply overlapping spheres under the cap can cycle between near-solutions) is taken when its
-# last relative change is at most STALL_ACCEPT, and counted: the moments drift by about 4e-3
-# (relative, the largest) between two refreshes 10 steps apart (docs/model.md, "Magnetization
-# laws"), so such a refresh is wrong by a quarter of what the schedule already accepts. Larger
-# stalls stop the run.
+# last relative change is at most STALL_ACCEPT, or at most STALL_DRIFT_FRACTION of its own first
+# change, and counted. The first change of a warm refresh is how far the moments had drifted
+# since the last refresh (about 4e-3, relative, the largest, 10 steps apart: docs/model.md,
+# "Magnetization laws"): the steps since then ran with moments that far off, so a refresh wrong
+# by a quarter of that leaves them 4x nearer their solution than the schedule had them. Where
+# spheres move fast (deep in each other under the cap) the drift, and what is taken, is larger.
+# Larger stalls stop the run.
 STALL_ACCEPT = 1e-3
+STALL_DRIFT_FRACTION = 0.25
 
 
 class InductionNotConverged(RuntimeError):

@@ -21,6 +21,7 @@ from mrlammps.model.induction import (
     DEFAULT_TOLERANCE,
     MAX_ITERATIONS,
     STALL_ACCEPT,
+    STALL_DRIFT_FRACTION,
     induction_every_steps,
     law_table,
 )
@@ -175,6 +176,7 @@ class MutualInduction(Contribution):
             "points": self._table.points,
             "law_error": f"{self._table.max_relative_error:.2g}",
             "accept": lammps_number(STALL_ACCEPT),
+            "accept_drift": lammps_number(STALL_DRIFT_FRACTION),
             "maxiter": MAX_ITERATIONS,
         }}
 

@@ -2,7 +2,7 @@
    MPI ranks (docs/model.md, "Magnetization laws"; field.mutual_induction).
 
      fix ID group mr/induction EVERY TOL CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N]
-                 [accept A] [keep yes]
+                 [accept A] [accept_drift F] [keep yes]
        EVERY   refresh the moments on steps with step % EVERY == 0 (and at the first setup)
        TOL     stop when max_i |p_new - p_old| <= TOL p_scale, p_scale = |p|(|h0|)
        CUTOFF  the dipole cut-off (reduced lengths), as pair mr/dipole's
@@ -18,6 +18,9 @@
        accept A  a refresh that has not reached TOL in N iterations but whose last relative change
                is at most A is taken (the last targets, as a converged one), counted and its change
                kept (vector entries 9-10); above A the run stops. Default 0: every stall stops.
+       accept_drift F  a stalled warm refresh is also taken when its last change is at most F
+               times its first one (how far the moments had drifted since the last refresh: the
+               error the steps before it ran with). Default 0. Not for the first solve of a run.
        keep yes  the atoms' moments (from a restart file) are already solved for this step:
                no solve at the first setup (a continued run, mrlammps continue)
 
@@ -74,7 +77,7 @@ class FixMrInduction : public Fix {
   FixMrInduction(LAMMPS *lmp, int narg, char **arg) : Fix(lmp, narg, arg)
   {
     const char *usage = "Illegal fix mr/induction command: expected 'fix ID group mr/induction EVERY TOL "
-                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N] [accept A] [keep yes|no]'";
+                        "CUTOFF HX HY HZ TABLE [inner F] [anderson M] [maxiter N] [accept A] [accept_drift F] [keep yes|no]'";
     if (narg < 10 || (narg - 10) % 2 != 0) error->all(FLERR, usage);
     if (!atom->mu_flag) error->all(FLERR, "Fix mr/induction requires atom attribute mu (dipole)");
     if (!atom->radius_flag) error->all(FLERR, "Fix mr/induction requires atom attribute radius");
@@ -105,6 +108,10 @@ class FixMrInduction : public Fix {
       } else if (strcmp(arg[iarg], "accept") == 0) {
         accept = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
         if (!(accept >= 0.0 && accept < 1.0)) error->all(FLERR, "Fix mr/induction: accept must be in [0, 1)");
+      } else if (strcmp(arg[iarg], "accept_drift") == 0) {
+        accept_drift = utils::numeric(FLERR, arg[iarg + 1], false, lmp);
+        if (!(accept_drift >= 0.0 && accept_drift <= 1.0))
+          error->all(FLERR, "Fix mr/induction: accept_drift must be in [0, 1]");
       } else if (strcmp(arg[iarg], "maxiter") == 0) {
         maxiter = utils::inumeric(FLERR, arg[iarg + 1], false, lmp);
         if (maxiter < 1) error->all(FLERR, "Fix mr/induction: maxiter must be >= 1");
@@ -200,6 +207,7 @@ class FixMrInduction : public Fix {
  private:
   int every = 10, maxiter = 2000;
   double accept = 0.0;           // the largest last change of a stalled refresh that is taken
+  double accept_drift = 0.0;     // ... or this fraction of a warm refresh's first change (its drift)
   bigint stalled = 0;            // refreshes taken stalled (not at TOL in maxiter iterations)
   double worst_stalled = 0.0;    // the largest last change among them
   int anderson = 5;    // depth of the Anderson acceleration (0: solve_moments' plain iteration)
@@ -530,23 +538,29 @@ class FixMrInduction : public Fix {
       dfs.assign(anderson, std::vector<double>(len));
     }
     int stored = 0, head = 0;    // Anderson history: ring of the last `anderson` differences
-    double w = 1.0, previous = INFINITY, change = 0.0;
+    double w = 1.0, previous = INFINITY, change = 0.0, drift = 0.0;
     int it = 1;
     for (;; it++) {
       local_fields();
       change = targets();
       // the first change of a warm refresh: how far the moments had drifted from the
       // solution since the last one (what solving tighter than that buys nothing against)
-      if (it == 1 && solved) staleness_sum += change;
+      if (it == 1 && solved) {
+        staleness_sum += change;
+        drift = change;
+      }
       if (change <= tol) break;
       if (it >= maxiter) {
-        if (change <= accept) {    // stalled below what the schedule tolerates anyway: take it
+        // stalled below what the schedule tolerates anyway (a fixed floor, or a fraction of the
+        // error the steps since the last refresh ran with): take it
+        const double allowed = MAX(accept, accept_drift * drift);
+        if (change <= allowed) {
           stalled++;
           worst_stalled = MAX(worst_stalled, change);
           break;
         }
         error->all(FLERR, "mutual induction did not converge in {} iterations (relative change {:.3g}, "
-                          "tolerance {:g}, accepted up to {:g})", maxiter, change, tol, accept);
+                          "tolerance {:g}, accepted up to {:g})", maxiter, change, tol, allowed);
       }
       if (anderson == 0) {
         // solve_moments' iteration, step for step
