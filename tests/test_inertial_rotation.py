@@ -243,3 +243,20 @@ def test_under_the_cap_the_adaptive_bound_covers_the_stiffest_spring_passed(make
     floor = inertial_bound(law.rotational_mass_kg, MINDLIN_RATIO * k * math.sqrt(min(delta_floor, d_cap)))
     assert contact_bound_from_overlap(dv, 0.0, law) == pytest.approx(floor, rel=1e-9)
     assert contact_bound_from_overlap(dv, 0.0, law) <= 1.5 * timestep_bounds(s, dv)["rotational inertia"]
+
+
+def test_a_density_that_acts_on_nothing_is_said_so(tmp_path):
+    """material.density_kg_per_m3 acts on inertial rotation only; a run that sets it with
+    another rotation (a matrix whose base sets it beside a rotation axis) says so in its notes,
+    so no one reads the density as part of that run's physics."""
+    from mrlammps.scene.load import load_scene  # noqa: PLC0415
+
+    scene = load_scene(None, ["system.n_particles=60", "dipole.cutoff_d=3.0", "run.time_s=0.0002",
+                              "run.dump_frames=0", f"material.density_kg_per_m3={IRON}"])
+    run = run_scene(scene, tmp_path / "run")
+    assert run.ok
+    note = next((n for n in run.summary["notes"] if "density_kg_per_m3" in n), "")
+    assert "unused" in note and "inertial" in note
+    plain = run_scene(load_scene(None, ["system.n_particles=60", "dipole.cutoff_d=3.0", "run.time_s=0.0002",
+                                        "run.dump_frames=0"]), tmp_path / "plain")
+    assert not any("density" in n for n in plain.summary["notes"])

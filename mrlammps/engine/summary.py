@@ -232,6 +232,10 @@ def _notes(scene: Scene, deck: Deck, plugin_note: str, reached: float) -> list[s
             f"{100 * sizes.class_error:.3g} % of its class's); c_m with the pair's mean diameter (d_i + d_j)/2; "
             "the time step bounded by the smallest sphere"
         )
+    if scene.material.density_kg_per_m3 is not None and scene.kinetics.rotation != "inertial":
+        notes.append(f"material.density_kg_per_m3 = {scene.material.density_kg_per_m3:g} is unused here: it acts on "
+                     f"inertial rotation only (kinetics.rotation = \"inertial\"; this run's is "
+                     f"\"{scene.kinetics.rotation}\")")
     # each contribution's notes (mrlammps.deck.physics), in the order the summary has always had
     for kind in (VanDerWaals, Dipoles, Contacts):
         notes += [n for c in deck.physics if isinstance(c, kind) for n in c.notes(deck)]
