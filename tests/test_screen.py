@@ -170,3 +170,22 @@ def test_a_failed_run_of_a_sweep_counts_in_its_combination(tmp_path):
     assert list(filled["kinetics.rotation"]) == ["none", "none"]
     rows = screen.screen_rows(filled)
     assert list(rows["runs"]) == ["1 of 2 completed"]
+
+
+def test_a_failed_run_run_again_on_another_engine_counts_once(tmp_path):
+    """A run that failed and was run again from a later source (a retry matrix on a newer engine:
+    another key) is one run, the completed one, which names the key it replaces; a failed run
+    without a rerun still counts ("... of ... completed")."""
+    old = runs(lambda mu: 1000.0)
+    old["key"] = [f"k{i}" for i in range(len(old))]
+    old.loc[[0, 3], "status"] = "failed"
+    retry = old.iloc[[0]].copy()
+    retry["key"] = ["r0"]
+    retry["status"] = "completed"
+    old.to_csv(tmp_path / "sweep.csv", index=False)
+    retry.to_csv(tmp_path / "retry.csv", index=False)
+    table = screen.runs_table([tmp_path / "sweep.csv", tmp_path / "retry.csv"])
+    assert len(table) == len(old)
+    assert "k0" not in set(table["key"]) and table.set_index("key").loc["r0", "reruns_failed_key"] == "k0"
+    assert table.set_index("key").loc["k3", "status"] == "failed"
+    assert list(screen.screen_rows(table)["runs"]) == [f"{len(old) - 1} of {len(old)} completed"]

@@ -254,7 +254,30 @@ def runs_table(sources: list[str | Path]) -> pd.DataFrame:
         else:
             raise SystemExit(f"error: {source}: neither a sweep directory nor a CSV table of runs")
     table = with_factors(pd.concat(tables, ignore_index=True, sort=False))
-    return table.drop_duplicates("key", keep="last").reset_index(drop=True)
+    table = table.drop_duplicates("key", keep="last").reset_index(drop=True)
+    return without_rerun_failures(table)
+
+
+def without_rerun_failures(table: pd.DataFrame) -> pd.DataFrame:
+    """A failed run that a later row ran again under the same conditions (a retry matrix on a
+    newer engine: another key) is dropped; the completed rerun names it (``reruns_failed_key``).
+    The same conditions: the same combination, mu, seed and value of every scene field (a
+    dotted column) that both rows have."""
+    fields = [c for c in table.columns if "." in c]
+    drop, reruns = [], {}
+    done = table[table["status"] == "completed"]
+    for i, failed in table[table["status"] == "failed"].iterrows():
+        for j, again in done.loc[done.index > i].iterrows():
+            same = all(pd.isna(failed[f]) or pd.isna(again[f]) or failed[f] == again[f] for f in fields)
+            if same and failed.get("combination") == again.get("combination") and not pd.isna(failed[MU]) \
+                    and not pd.isna(failed[SEED]):
+                drop.append(i)
+                reruns[j] = failed["key"]
+                break
+    out = table.copy()
+    if reruns:
+        out["reruns_failed_key"] = pd.Series(reruns, dtype=object)
+    return out.drop(index=drop).reset_index(drop=True)
 
 
 def main() -> None:
