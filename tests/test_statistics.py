@@ -167,7 +167,8 @@ def test_optimum_without_seeds_uses_the_within_run_errors_and_two_mu_values_say_
 
     flat = friction_optima(_table([0.1, 0.2, 0.3], [1], {0.1: 100, 0.2: 101, 0.3: 100.5}, [0.0], 2.0)).iloc[0]
     # chi-square on the within-run errors: (0.5^2 + 0.5^2 + 0)/4 = 0.125 on 2 dof -> p = 0.94
-    assert flat["p_flat"] == pytest.approx(0.9394, abs=1e-3) and "flat" in flat["verdict"]
+    assert flat["p_flat"] == pytest.approx(0.9394, abs=1e-3) and "no difference between the mu values is shown" in flat["verdict"]
+    assert "flat" not in flat["verdict"] and "not a test of" in flat["verdict"]  # a large p shows no flatness
     assert not flat["significant"] and "chi-square" in flat["test"]
     two = friction_optima(_table([0.1, 0.5], [1, 2, 3], {0.1: 100, 0.5: 200}, [-1.0, 0.0, 1.0], 0.5)).iloc[0]
     assert "only 2 mu values" in two["verdict"] and not two["significant"]
@@ -299,3 +300,17 @@ def test_compare_with_a_truncated_time_series_or_dump_is_one_line(tmp_path, caps
     code = main(["compare", str(a), str(b), "-o", str(tmp_path / "c.png")])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and str(b) in err[0] and "time series" in err[0], err
+
+
+def test_a_large_p_value_never_reads_as_equal_or_flat():
+    """A "no effect" is shown by an equivalence test with a margin, never by p > 0.05. With two
+    seeds that scatter widely a 4x step is not significant, but its verdict must not call the two
+    mu values equal or the curve flat (it said 'mu = 3.75 and mu = 2.5 are equal within errors' of
+    5067 and 1237 Pa)."""
+    from mrlammps.studies.optima import friction_optima
+
+    step = friction_optima(_table([0.5, 2.5, 3.75], [1, 2], {0.5: 1000, 2.5: 1237, 3.75: 5067},
+                                  [-2500.0, 2500.0], 50.0)).iloc[0]
+    assert not step["significant"]
+    assert "equal" not in step["verdict"] and "flat" not in step["verdict"], step["verdict"]
+    assert "not shown above" in step["verdict"] or "no difference" in step["verdict"]

@@ -62,10 +62,13 @@ def friction_optima(
         if len(g) < 3:
             verdict = f"only {len(g)} mu values: an optimum cannot be located (the larger of two is always at an edge)"
         elif not p_flat < 0.05:
-            verdict = f"not significant: the stress is flat in mu within errors (p = {p_flat:.2g})"
+            # a large p shows no effect only through an equivalence test with a margin (studies.verdicts)
+            verdict = (f"not significant: no difference between the mu values is shown (p = {p_flat:.2g}); "
+                       "this is not a test of an absent effect (no equivalence margin)")
         elif not p_runner < 0.05:
-            verdict = (f"not significant: mu = {mus[b]:g} and mu = {mus[r]:g} are equal within errors "
-                       f"(p = {p_runner:.2g})")
+            verdict = (f"not significant: mu = {mus[b]:g} is not shown above mu = {mus[r]:g} "
+                       f"({means[b] - means[r]:+.3g} ± {float(np.hypot(sems[b], sems[r])):.2g}, p = {p_runner:.2g}); "
+                       "this is not a test of their equality")
         else:
             verdict = "significant" + (" (at the edge of the mu range: the optimum may lie outside)" if at_edge else "")
         row = {k: v for k, v in rule.fixed.items() if k not in (MU_AXIS, SEED_AXIS)}  # the conditions
