@@ -273,3 +273,14 @@ def test_the_campaign_figures_still_load_claims_py():
     assert set(variants) == {"rotation-none", "rolling"}
     means = figures.claims.seed_means(variants["rolling"], [claims.MU])
     assert list(means["n"]) == [3, 3] and means["mean"].iloc[0] == pytest.approx(116.63, abs=0.01)
+
+
+def test_each_row_states_the_magnetization_law_its_runs_used():
+    """The literal preset ran the paper's Langevin law; the default model's campaign the
+    Froehlich-Kennelly law with chi0 = 10.5. A row's conditions name its own law (every row
+    said Froehlich-Kennelly, the literal preset's too)."""
+    rows = list(csv.DictReader((RESULTS / "claims.csv").open()))
+    literal = [r for r in rows if r["model"] == "pei2020-literal"]
+    assert literal and all("Froehlich-Kennelly" not in r["conditions"] and "Langevin" in r["conditions"]
+                           for r in literal)
+    assert all("Froehlich-Kennelly chi0 = 10.5" in r["conditions"] for r in rows if r["model"] == "default")

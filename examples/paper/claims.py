@@ -113,8 +113,13 @@ EPS = 1e-9
 VERDICT = {"equivalent": "reproduced", "different": "refuted", "shown": "reproduced", "excluded": "refuted",
            "undecided": "inconclusive", "holds": "reproduced", "fails": "refuted"}
 
-DEFAULT_CONDITIONS = ("Froehlich-Kennelly chi0 = 10.5, averaged over the run's second half (25-50 ms at strain 5, "
-                      "50-100 ms at strain 10), between-seed errors")
+DEFAULT_CONDITIONS = ("averaged over the run's second half (25-50 ms at strain 5, 50-100 ms at strain 10), "
+                      "between-seed errors")
+LAW = "field.magnetization"
+CHI0 = "field.initial_susceptibility"
+# A named model's base scene, for the conditions its table leaves empty (confirm_results.csv:
+# the literal preset's law is its base's, not a matrix's)
+MODEL_BASES = {"pei2020-literal": HERE / "pei2020_literal.toml"}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -173,6 +178,11 @@ def load(source: str | None) -> pd.DataFrame | None:
         return None
     table = pd.read_csv(csv_path)
     table = table[table["status"] == "completed"].copy()
+    if name in MODEL_BASES:  # its base scene's law where the table leaves it empty
+        base = scene_from_dict(resolve_scene_paths(read_scene_dict(MODEL_BASES[name]), HERE), "base")
+        for column in (LAW, CHI0):
+            value = getattr(base.field, column.split(".")[1])
+            table[column] = table[column].replace("", None).fillna(value) if column in table.columns else value
     missing = [c for c in CONDITION_COLUMNS + ("material.preset",) if c not in table.columns]
     if missing and path.is_dir() and "key" in table.columns and len(table) and (path / "runs").is_dir():
         scenes = [load_run(path / "runs" / k).scene for k in table["key"]]
@@ -559,6 +569,14 @@ def group_conditions(g: pd.DataFrame, common: str) -> str:
     presets = g["material.preset"].unique() if "material.preset" in g.columns else []
     if len(presets) == 1 and isinstance(presets[0], str):
         bits.append(presets[0])
+    laws = g[LAW].dropna().unique() if LAW in g.columns else []
+    if len(laws) == 1:  # the magnetization law the runs used
+        law = str(laws[0])
+        chi0 = g[CHI0].dropna().unique() if CHI0 in g.columns else []
+        bits.append({"frohlich-kennelly": "Froehlich-Kennelly" + (f" chi0 = {float(chi0[0]):g}" if len(chi0) == 1 else ""),
+                     "langevin": "Langevin", "saturated": "saturated moments"}.get(law, f"law {law}"))
+    elif len(laws) > 1:
+        bits.append("magnetization laws " + "/".join(map(str, laws)))
     for col, label, scale, unit in ((MU, "mu", 1.0, ""), ("material.youngs_modulus_Pa", "E", 1e-9, " GPa"),
                                     (MS, "Ms", 1e-3, " kA/m"), (PHI, "phi", 1.0, ""), (RATE, "", 1.0, " 1/s")):
         if col in g.columns and g[col].nunique() == 1:
