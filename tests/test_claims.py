@@ -284,3 +284,20 @@ def test_each_row_states_the_magnetization_law_its_runs_used():
     assert literal and all("Froehlich-Kennelly" not in r["conditions"] and "Langevin" in r["conditions"]
                            for r in literal)
     assert all("Froehlich-Kennelly chi0 = 10.5" in r["conditions"] for r in rows if r["model"] == "default")
+
+
+def test_an_optimum_not_shown_at_a_noisier_condition_is_no_move():
+    """Claim 7: the same optimum (at 2.5, 10 % above both ends) at both rates, one rate's seeds
+    scattering by 60 Pa: its optimum is not shown, which is not a move of the optimum
+    (inconclusive; it said 'refuted'). A curve shown to rise to the end of the grid beside an
+    optimum is one: refuted."""
+    rate = "shear.rate_per_s"
+    bump = lambda mu: 100.0 + 10.0 * (mu == 2.5)  # noqa: E731
+    t = pd.concat([table(bump, noise=60.0, fields=(171.0,), seed=4).assign(**{rate: 60.0}),
+                   table(bump, noise=1.0, fields=(171.0,)).assign(**{rate: 100.0})], ignore_index=True)
+    assert claims._optimum_exists(claims.by_value(t[t[rate] == 100.0], claims.column("plate")))
+    assert not claims._optimum_exists(claims.by_value(t[t[rate] == 60.0], claims.column("plate")))
+    d = claims.claim_optimum_shift(t, rate, "plate", True)
+    assert d.verdict.startswith("inconclusive"), d.verdict
+    rising = _conditions({60.0: lambda mu: 300 + 100 * mu, 100.0: peak(2.5)}, rate)
+    assert claims.claim_optimum_shift(rising, rate, "plate", True).verdict.startswith("refuted")

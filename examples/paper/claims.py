@@ -518,6 +518,15 @@ def _optimum_exists(groups: dict[float, np.ndarray]) -> bool:
     return optimum_against_margin(groups, mus[0], mus[-1], (mus[1], mus[-2]), 0.0).verdict == "shown"
 
 
+def _rises_to_an_end(groups: dict[float, np.ndarray]) -> bool:
+    """Whether the curve's larger end stands above every interior mu (95 % Fieller, each)."""
+    mus = sorted(groups)
+    if len(mus) < 3:
+        return False
+    end = max((mus[0], mus[-1]), key=lambda m: float(np.mean(groups[m])))
+    return all(relative_change(groups[m], groups[end], level=0.95).lower > 0 for m in mus[1:-1])
+
+
 def claim_optimum_shift(table: pd.DataFrame, by: str, component: str, same: bool) -> Decision | None:
     """Claim 7 (same=True: the optimum stays within +-SHIFT_MARGIN) or 8 (same=False: it is at a
     lower mu for the larger value of ``by``). Decided only where both curves have an optimum."""
@@ -539,8 +548,14 @@ def claim_optimum_shift(table: pd.DataFrame, by: str, component: str, same: bool
         return Decision("inconclusive (no optimum at either value: none to move)", test, margin, "no optimum",
                         "; ".join(texts), seeds)
     if not all(exists.values()):
-        return Decision("refuted (an optimum at one value only)" if same else "inconclusive (an optimum at one value "
-                        "only)", test, margin, "optimum at one value only", "; ".join(texts), seeds)
+        # an optimum not shown is no move; one curve shown to rise to an end of the grid beside an
+        # optimum of the other is one (the optimum left the grid)
+        left_grid = [v for v, e in exists.items() if not e and _rises_to_an_end(curves[v])]
+        if same and left_grid:
+            return Decision("refuted (an optimum at one value, a rise to the end of the grid at the other)", test,
+                            margin, "optimum left the grid", "; ".join(texts), seeds)
+        return Decision("inconclusive (an optimum shown at one value only)", test, margin,
+                        "optimum at one value only", "; ".join(texts), seeds)
     (ca, cb) = curves[a], curves[b]
     shift, share = optimum_shift(list(ca), list(ca.values()), list(cb), list(cb.values()),
                                  level=EQUIVALENCE_LEVEL if same else EFFECT_LEVEL)
