@@ -301,3 +301,27 @@ def test_an_optimum_not_shown_at_a_noisier_condition_is_no_move():
     assert d.verdict.startswith("inconclusive"), d.verdict
     rising = _conditions({60.0: lambda mu: 300 + 100 * mu, 100.0: peak(2.5)}, rate)
     assert claims.claim_optimum_shift(rising, rate, "plate", True).verdict.startswith("refuted")
+
+
+def test_structure_claims_take_the_seed_as_their_unit():
+    """Runs of one seed at different mu share its starting layout, so they are not independent
+    replicates: claims 4-5 average each seed's runs over the mu range first (claim 5 pairs the two
+    ranges by seed) and their intervals have seeds - 1 degrees of freedom (5 mu x 3 seeds were
+    taken as 15 runs, 14 degrees of freedom, an interval too narrow for a seed effect)."""
+    t = table(lambda mu: 300.0, mus=(0.2, 0.3, 0.4, 0.5, 2.0, 2.5, 3.0, 3.75))
+    seed_effect = {1: -0.15, 2: 0.0, 3: 0.15}
+    s = t["system.seed"].map(seed_effect)
+    jitter = 0.002 * (t["friction.mu"] * 10 % 3)
+    t["structure_frac_plate"] = 0.5 + s + jitter
+    t["structure_frac_chain"] = 0.4 - s
+    t["structure_thickness_d"] = np.where(t["friction.mu"] > 1.5, 2.6, 2.5) * (1 + 2 * s) + jitter
+    t["structure_mean_abs_dip_deg"] = np.where(t["friction.mu"] > 1.5, 11.0, 10.0) * (1 + s) + jitter
+    plates = claims.claim_plates(t)
+    assert "2 dof" in plates.test or "seed" in plates.test
+    lead = plates.effect
+    # three seed values of the lead, 0.1 - 0.3 s_k: mean 0.1, between-seed sd 0.3, t(2) = 4.30
+    lo = float(lead.split("[")[1].split(",")[0])
+    assert lo == pytest.approx(100 * (0.1 - 4.303 * 0.3 / np.sqrt(3)), abs=1.5)
+    thicker = claims.claim_thicker(t)
+    assert thicker.verdict != "reproduced" or "2 dof" in thicker.test
+    assert "by seed" in thicker.test

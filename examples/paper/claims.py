@@ -451,15 +451,19 @@ def claim_plates(g: pd.DataFrame) -> Decision | None:
     if not len(low):
         return None
     others = [c for c in cols if c != "structure_frac_plate"]
-    lead = (low["structure_frac_plate"] - low[others].max(axis=1)).to_numpy(float)
+    # the seed is the unit: its runs at different mu share its starting layout
+    lead_per_run = low["structure_frac_plate"] - low[others].max(axis=1)
+    lead = lead_per_run.groupby(low[SEED]).mean().to_numpy(float)
     interval = mean_interval(lead)
     verdict = VERDICT[effect_against_size(interval, 0.0, 0.0)] if len(lead) > 1 else "inconclusive"
     fractions = low[cols].mean().sort_values(ascending=False)
-    evidence = (f"mu 0.2-0.5, {len(low)} runs: particle fraction by class "
+    evidence = (f"mu 0.2-0.5, {len(low)} runs of {len(lead)} seeds: particle fraction by class "
                 + ", ".join(f"{c.removeprefix('structure_frac_')} {v:.2f}" for c, v in fractions.items())
-                + f"; plate fraction minus the largest other class per run: {interval.text(100, ' points')}")
-    return Decision(verdict, "95 % t interval (runs at mu 0.2-0.5 as replicates) of the plate fraction minus the "
-                    "largest other class: reproduced if above 0, refuted if below", "lead > 0",
+                + f"; plate fraction minus the largest other class, per seed over the range: "
+                + interval.text(100, ' points'))
+    return Decision(verdict, f"95 % t interval over the seeds ({max(len(lead) - 1, 0)} dof; each seed's runs at mu "
+                    "0.2-0.5 averaged) of the plate fraction minus the largest other class: reproduced if above 0, "
+                    "refuted if below", "lead > 0",
                     f"plate lead {interval.text(100, ' points')}", evidence,
                     seeds_of(by_value(low, "structure_frac_plate")))
 
@@ -475,17 +479,26 @@ def claim_thicker(g: pd.DataFrame, change: float = STRUCTURE_CHANGE) -> Decision
     if not len(lo) or not len(hi):
         return None
     results, texts, effects = [], [], []
+    dof = 0
     for c in need:
-        r = relative_change(lo[c].to_numpy(float), hi[c].to_numpy(float), EFFECT_LEVEL)
+        # the seed is the unit, the two ranges paired by it: each seed's relative change of its
+        # mean over mu > 1.5 against its mean over mu <= 0.5
+        lo_s, hi_s = lo.groupby(SEED)[c].mean(), hi.groupby(SEED)[c].mean()
+        both = lo_s.index.intersection(hi_s.index)
+        ratios = (hi_s[both] / lo_s[both] - 1).to_numpy(float)
+        r = mean_interval(ratios, EFFECT_LEVEL)
+        dof = max(len(ratios) - 1, 0)
         results.append(effect_against_size(r, 0.0, change))
         effects.append(f"{c.removeprefix('structure_')} {r.text()}")
         texts.append(f"{c.removeprefix('structure_')}: mu <= 0.5 {fmt(lo[c].to_numpy(float), '')} vs mu > 1.5 "
-                     f"{fmt(hi[c].to_numpy(float), '')}: {r.text()} ({results[-1]})")
+                     f"{fmt(hi[c].to_numpy(float), '')}; per seed {', '.join(f'{100 * x:+.3g} %' for x in ratios)}: "
+                     f"{r.text()} ({results[-1]})")
     verdict = ("reproduced" if all(v == "shown" for v in results) else "refuted" if "excluded" in results
                else "inconclusive")
     seeds = min(seeds_of(by_value(lo, need[0])), seeds_of(by_value(hi, need[0])))
-    return Decision(verdict, "ratio of the means (runs at mu <= 0.5 and at mu > 1.5 as replicates), 95 % Fieller "
-                    "intervals: reproduced if both lower bounds > 0, refuted if either upper bound < the margin",
+    return Decision(verdict, f"relative change by seed (each seed's mean over mu > 1.5 against its mean over mu <= "
+                    f"0.5), 95 % t interval over the seeds ({dof} dof): reproduced if both lower bounds > 0, refuted if "
+                    "either upper bound < the margin",
                     f"shown > 0; excluded below +{100 * change:g} %", "; ".join(effects), "; ".join(texts), seeds)
 
 
