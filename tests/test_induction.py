@@ -244,9 +244,10 @@ def stall_scene(make_scene):
 
 def test_a_stalled_refresh_is_taken_below_the_accepted_change_and_stops_above_it(make_scene, plugin_path, tmp_path,
                                                                                  monkeypatch):
-    """fix mr/induction ... maxiter N accept A: a refresh not at the tolerance after N iterations
-    is taken (the last targets, counted in vector entries 9-10) when its last change is at most
-    A, else the run stops saying so."""
+    """fix mr/induction ... maxiter N accept A: a refresh not at the tolerance after N Anderson
+    iterations goes on with N plain under-relaxed ones (Anderson can cycle between near-solutions),
+    then is taken (the last targets, counted in vector entries 9-10) when its last change is at
+    most A, else the run stops saying so."""
     deck = build_deck(stall_scene(make_scene), plugin_path)
     deck.write(tmp_path)
     monkeypatch.chdir(tmp_path)
@@ -257,7 +258,7 @@ def test_a_stalled_refresh_is_taken_below_the_accepted_change_and_stops_above_it
     lmp = new_instance()
     try:
         lmp.commands_string(deck.body.replace(fix, fix + " maxiter 3"))
-        with pytest.raises(Exception, match=r"did not converge in 3 iterations .*accepted up to 0.001"):
+        with pytest.raises(Exception, match=r"did not converge in 6 iterations .*accepted up to 0.001"):
             lmp.command("run 0 post no")
     finally:
         lmp.close()
@@ -266,7 +267,8 @@ def test_a_stalled_refresh_is_taken_below_the_accepted_change_and_stops_above_it
         lmp.commands_string(deck.body.replace(fix, fix + " maxiter 3 accept 0.9"))
         lmp.command("run 0 post no")
         vector = [float(lmp.extract_fix("induction", 0, 1, k)) for k in range(10)]
-        assert vector[0] == 3 and vector[8] == 1  # 3 iterations, one refresh taken stalled
+        # 3 Anderson iterations, then 3 under-relaxed plain ones from there, then taken stalled
+        assert vector[0] == 6 and vector[8] == 1
         assert 1e-3 < vector[9] == vector[1] <= 0.9  # its last change, above the old accept
         n = lmp.get_natoms()
         mu = np.ctypeslib.as_array(lmp.gather_atoms("mu", 1, 4)).reshape(n, 4)
@@ -308,7 +310,7 @@ def test_a_run_stopped_by_a_stalled_refresh_says_what_to_change(make_scene, tmp_
     result = run_scene(scene, tmp_path / "stopped", progress=False)
     assert result.status == "failed"
     error = result.summary["error"]
-    assert "mutual induction stalled" in error and "after 3 iterations" in error
+    assert "mutual induction stalled" in error and "after 6 iterations" in error  # 3 accelerated, 3 damped
     assert "field.induction_tolerance" in error and "field.induction_every_steps" in error
     assert "See log.lammps" not in error
 
@@ -345,14 +347,14 @@ def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_
         lmp.command("run 0 post no")
         lmp.command("unfix induction")
         lmp.command(base + " maxiter 3 accept 0 accept_drift 0.0 keep yes")
-        with pytest.raises(Exception, match=r"did not converge in 3 iterations"):
+        with pytest.raises(Exception, match=r"did not converge in 6 iterations"):
             lmp.command("run 50 post no")
     finally:
         lmp.close()
     lmp = new_instance()
     try:  # the first solve has no drift to measure against: a stall there stops
         lmp.commands_string(deck.body.replace(fix, base + " maxiter 3 accept 0 accept_drift 1.0"))
-        with pytest.raises(Exception, match=r"did not converge in 3 iterations"):
+        with pytest.raises(Exception, match=r"did not converge in 6 iterations"):
             lmp.command("run 0 post no")
     finally:
         lmp.close()

@@ -14,7 +14,8 @@
                field at F (r_i + r_j), as pair mr/dipole's forces (inner F)
        anderson M  depth of the Anderson acceleration of the iteration (default 5; 0: the plain
                iteration of solve_moments, step for step)
-       maxiter N  (default 2000)
+       maxiter N  (default 2000; with Anderson, a refresh not at TOL after N iterations goes on
+               with N plain under-relaxed ones from there before it counts as stalled)
        accept A  a refresh that has not reached TOL in N iterations but whose last relative change
                is at most A is taken (the last targets, as a converged one), counted and its change
                kept (vector entries 9-10); above A the run stops. Default 0: every stall stops.
@@ -539,7 +540,8 @@ class FixMrInduction : public Fix {
     }
     int stored = 0, head = 0;    // Anderson history: ring of the last `anderson` differences
     double w = 1.0, previous = INFINITY, change = 0.0, drift = 0.0;
-    int it = 1;
+    int it = 1, limit = maxiter;
+    bool damped = anderson == 0;    // the plain (under-relaxed) iteration: from the start, or after a stall
     for (;; it++) {
       local_fields();
       change = targets();
@@ -550,7 +552,15 @@ class FixMrInduction : public Fix {
         drift = change;
       }
       if (change <= tol) break;
-      if (it >= maxiter) {
+      if (it >= limit && !damped) {
+        // Anderson stalled (it can cycle between near-solutions where spheres sit deep in each
+        // other): go on from its last iterate with the plain iteration, under-relaxed, for as many
+        // iterations again, before a stall is judged
+        damped = true;
+        limit += maxiter;
+        w = 0.5;
+        previous = INFINITY;
+      } else if (it >= limit) {
         // stalled below what the schedule tolerates anyway (a fixed floor, or a fraction of the
         // error the steps since the last refresh ran with): take it
         const double allowed = MAX(accept, accept_drift * drift);
@@ -560,9 +570,11 @@ class FixMrInduction : public Fix {
           break;
         }
         error->all(FLERR, "mutual induction did not converge in {} iterations (relative change {:.3g}, "
-                          "tolerance {:g}, accepted up to {:g})", maxiter, change, tol, allowed);
+                          "tolerance {:g}, accepted up to {:g}{})", it, change, tol, allowed,
+                   anderson > 0 ? "; " + std::to_string(maxiter) + " accelerated, then " + std::to_string(maxiter) +
+                                      " under-relaxed" : std::string());
       }
-      if (anderson == 0) {
+      if (damped) {
         // solve_moments' iteration, step for step
         if (change > previous) w = MAX(w * 0.5, 1e-3);    // growing residual: under-relax
         previous = change;
