@@ -309,3 +309,17 @@ def test_a_single_run_by_margin_against_the_integral():
     # half the margin is far likelier; a fall margin of 100 % never happens
     assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, margin / 2) > 3 * exact
     assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, 0.0, fall_margin=1.0) == 0.0
+
+
+def test_an_optimum_at_its_margins_is_excluded_at_most_at_the_stated_rate():
+    """'Excluded' if the rise's or the fall's upper bound is below its margin: two one-sided
+    tests, either of which excludes, so each must be at half the stated error (2.5 % in all).
+    On a true optimum exactly at the margins (+51 % rise, +5 % fall), 3 seeds, 2 % scatter,
+    it said 'excluded' in 3.6 % of 20 000 curves (8000 here: 3 sigma is 0.5 %)."""
+    rng = np.random.default_rng(7)
+    n, excluded = 8000, 0
+    for _ in range(n):
+        groups = {1.5: 100 * (1 + 0.02 * rng.standard_normal(3)), 2.5: 151 * (1 + 0.02 * rng.standard_normal(3)),
+                  3.75: 151 / 1.05 * (1 + 0.02 * rng.standard_normal(3))}
+        excluded += v.optimum_against_margin(groups, 1.5, 3.75, (2.0, 2.75), 0.51, 0.05).verdict == "excluded"
+    assert excluded / n <= 0.025 + 3 * math.sqrt(0.025 * 0.975 / n), excluded / n

@@ -336,8 +336,9 @@ def optimum_against_margin(groups: Mapping[float, Sequence[float]], left: float,
 
     Shown when some candidate's rise and fall both have lower bounds reaching their margins
     (intervals at 1 - (1 - level)/k, Bonferroni over the k candidates: any one of them may
-    show it). Excluded when at every candidate the rise's or the fall's upper bound (at
-    ``level``) is below its margin (to rule out every candidate needs no correction). A
+    show it). Excluded when at every candidate the rise's or the fall's upper bound is below its
+    margin, each bound at 1 - (1 - level)/2 (either one excludes the candidate, so each takes half
+    the error; to rule out every candidate needs no further correction). A
     candidate at ``right`` itself has no fall beyond it and cannot show an optimum."""
     fall_margin = margin if fall_margin is None else fall_margin
     lo, hi = window
@@ -354,8 +355,14 @@ def optimum_against_margin(groups: Mapping[float, Sequence[float]], left: float,
     def shows(c: float) -> bool:
         return falls_k[c] is not None and rises_k[c].lower >= margin and falls_k[c].lower >= fall_margin
 
+    # excluded by the rise or by the fall: either one-sided test suffices, so each is at half the
+    # error, (1 - level) / 4 one-sided, for the candidate's exclusion to err at most (1 - level) / 2
+    rises_x = {c: relative_change(groups[left], groups[c], 1 - (1 - level) / 2) for c in candidates}
+    falls_x = {c: relative_change(groups[right], groups[c], 1 - (1 - level) / 2) if c != right else None
+               for c in candidates}
+
     def excluded(c: float) -> bool:
-        return rises[c].upper < margin or (falls[c] is not None and falls[c].upper < fall_margin)
+        return rises_x[c].upper < margin or (falls_x[c] is not None and falls_x[c].upper < fall_margin)
 
     def closeness(c: float) -> float:  # the smaller of the rise and the fall, for naming the best candidate
         fall = falls[c].estimate if falls[c] is not None else -math.inf
