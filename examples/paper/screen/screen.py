@@ -272,7 +272,7 @@ def without_rerun_failures(table: pd.DataFrame) -> pd.DataFrame:
             if same and failed.get("combination") == again.get("combination") and not pd.isna(failed[MU]) \
                     and not pd.isna(failed[SEED]):
                 drop.append(i)
-                reruns[j] = failed["key"]
+                reruns[j] = f"{reruns[j]} {failed['key']}" if j in reruns else failed["key"]  # every failure it reran
                 break
     out = table.copy()
     if reruns:
