@@ -96,7 +96,7 @@ def test_adaptive_contact_bound_against_hand_values():
 
 def test_engine_fingerprint_follows_template_and_plugin_sources(tmp_path):
     import mrlammps.deck.rendering as rendering
-    from mrlammps.studies.matrix import engine_fingerprint
+    from mrlammps.engine.environment import engine_fingerprint
 
     original = engine_fingerprint()
     package = Path(mrlammps.__file__).resolve().parent

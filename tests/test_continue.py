@@ -292,7 +292,7 @@ def test_a_checkpoint_of_another_engine_is_refused(tmp_path, capsys):
     rules either (a changed time-step policy or deck would make one run of two engines). The
     checkpoint keeps the fingerprint; another one is refused in one line; a checkpoint written
     before it was kept (no fingerprint) still continues."""
-    from mrlammps.studies.matrix import engine_fingerprint  # noqa: PLC0415
+    from mrlammps.engine.environment import engine_fingerprint  # noqa: PLC0415
 
     planned = scene([], INTERVALS, 0)
     stopped = run_scene(planned, tmp_path / "run", stop=StopRequest(requested=True))

@@ -1,4 +1,4 @@
-"""The run key of a sweep (studies.matrix.engine_fingerprint) follows every module a run
+"""The run key of a sweep (engine.environment.engine_fingerprint) follows every module a run
 passes through, by rule: an edit of any of them in a copy of the package changes the key, so
 a resumed sweep never reuses a run made by other code (issue #24 item 2: editing stress.py
 to double the plate stress used to reuse every finished run). Edits of the analyses, the
@@ -13,7 +13,8 @@ import pytest
 
 import mrlammps
 from mrlammps.deck.rendering import template_dir
-from mrlammps.studies.matrix import RESULT_LAYERS, engine_fingerprint, expand, load_matrix
+from mrlammps.engine.environment import RESULT_LAYERS, engine_fingerprint
+from mrlammps.studies.matrix import expand, load_matrix
 
 PACKAGE = Path(mrlammps.__file__).resolve().parent
 

@@ -12,13 +12,7 @@ from typing import Any
 
 import tomllib
 
-from mrlammps.engine.environment import (  # noqa: F401  (the run key's engine part; re-exported)
-    ENGINE_SOURCES,
-    RESULT_LAYERS,
-    RESULT_MODULES,
-    engine_files,
-    engine_fingerprint,
-)
+from mrlammps.engine.environment import engine_fingerprint
 from mrlammps.scene.load import (
     DEFAULT_SCENE,
     PATH_FIELDS,
