@@ -5,6 +5,7 @@ after a refresh are the solver's; the chunked engine refreshes on schedule)."""
 
 from __future__ import annotations
 
+import contextlib
 import math
 
 import numpy as np
@@ -329,28 +330,29 @@ def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_
     fix = next(x for x in deck.text.splitlines() if x.startswith("fix             induction"))
     assert "accept_drift 0.25" in fix
     base = fix.replace(" maxiter 2000 accept 0.001", "").replace(" accept_drift 0.25", "")
-    lmp = new_instance()
-    try:
-        # the first solve converges (maxiter 2000); then 50 steps and a warm refresh of 3 iterations
-        lmp.commands_string(deck.body.replace(fix, base + " maxiter 2000 accept 0"))
-        lmp.command("run 0 post no")
-        lmp.command("unfix induction")  # the same fix on the solved moments, stalling after 3 iterations
-        lmp.command(base + " maxiter 3 accept 0 accept_drift 1.0 keep yes")
+
+    @contextlib.contextmanager
+    def solved_then(options: str):
+        """LAMMPS with the deck's moments solved (maxiter 2000), then the same fix refitted on
+        them (keep yes) with ``options``."""
+        lmp = new_instance()
+        try:
+            lmp.commands_string(deck.body.replace(fix, base + " maxiter 2000 accept 0"))
+            lmp.command("run 0 post no")
+            lmp.command("unfix induction")
+            lmp.command(f"{base} {options} keep yes")
+            yield lmp
+        finally:
+            lmp.close()
+
+    # 50 steps of warm refreshes stalling after 3 iterations, taken below their drift
+    with solved_then("maxiter 3 accept 0 accept_drift 1.0") as lmp:
         lmp.command("run 50 post no")
         vector = [float(lmp.extract_fix("induction", 0, 1, k)) for k in range(10)]
         assert vector[8] >= 1 and vector[9] > 1e-8  # refreshes taken stalled, below their drift
-    finally:
-        lmp.close()
-    lmp = new_instance()
-    try:
-        lmp.commands_string(deck.body.replace(fix, base + " maxiter 2000 accept 0"))
-        lmp.command("run 0 post no")
-        lmp.command("unfix induction")
-        lmp.command(base + " maxiter 3 accept 0 accept_drift 0.0 keep yes")
+    with solved_then("maxiter 3 accept 0 accept_drift 0.0") as lmp:
         with pytest.raises(Exception, match=r"did not converge in 6 iterations"):
             lmp.command("run 50 post no")
-    finally:
-        lmp.close()
     lmp = new_instance()
     try:  # the first solve has no drift to measure against: a stall there stops
         lmp.commands_string(deck.body.replace(fix, base + " maxiter 3 accept 0 accept_drift 1.0"))
