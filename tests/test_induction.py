@@ -350,9 +350,9 @@ def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_
         lmp.command("run 50 post no")
         vector = [float(lmp.extract_fix("induction", 0, 1, k)) for k in range(10)]
         assert vector[8] >= 1 and vector[9] > 1e-8  # refreshes taken stalled, below their drift
-    with solved_then("maxiter 3 accept 0 accept_drift 0.0") as lmp:
-        with pytest.raises(Exception, match=r"did not converge in 6 iterations"):
-            lmp.command("run 50 post no")
+    with solved_then("maxiter 3 accept 0 accept_drift 0.0") as lmp, \
+            pytest.raises(Exception, match=r"did not converge in 6 iterations"):
+        lmp.command("run 50 post no")
     lmp = new_instance()
     try:  # the first solve has no drift to measure against: a stall there stops
         lmp.commands_string(deck.body.replace(fix, base + " maxiter 3 accept 0 accept_drift 1.0"))
