@@ -328,8 +328,8 @@ def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_
     deck.write(tmp_path)
     monkeypatch.chdir(tmp_path)
     fix = next(x for x in deck.text.splitlines() if x.startswith("fix             induction"))
-    assert "accept_drift 0.25" in fix
-    base = fix.replace(" maxiter 2000 accept 0.001", "").replace(" accept_drift 0.25", "")
+    assert "accept_drift 0.5" in fix
+    base = fix.replace(" maxiter 2000 accept 0.001", "").replace(" accept_drift 0.5", "")
 
     @contextlib.contextmanager
     def solved_then(options: str):

@@ -46,12 +46,15 @@ MAX_ITERATIONS = 2000
 # last relative change is at most STALL_ACCEPT, or at most STALL_DRIFT_FRACTION of its own first
 # change, and counted. The first change of a warm refresh is how far the moments had drifted
 # since the last refresh (about 4e-3, relative, the largest, 10 steps apart: docs/model.md,
-# "Magnetization laws"): the steps since then ran with moments that far off, so a refresh wrong
-# by a quarter of that leaves them 4x nearer their solution than the schedule had them. Where
-# spheres move fast (deep in each other under the cap) the drift, and what is taken, is larger.
+# "Magnetization laws"): the steps since then ran with moments that far off. A refresh taken at
+# a change c leaves the moments about c from their solution, so any fraction below 1 leaves them
+# nearer their solution than not refreshing would; half keeps a factor of 2 from that bound (the
+# cycle's amplitude is a measure of its distance from the solution only to within a factor of
+# order 1). An error of c in the moments is at most about 2c in the dipole forces, for the 10
+# steps until the next refresh: below the error the schedule itself accepts between refreshes.
 # Larger stalls stop the run.
 STALL_ACCEPT = 1e-3
-STALL_DRIFT_FRACTION = 0.25
+STALL_DRIFT_FRACTION = 0.5
 
 
 class InductionNotConverged(RuntimeError):
