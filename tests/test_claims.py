@@ -325,3 +325,23 @@ def test_structure_claims_take_the_seed_as_their_unit():
     thicker = claims.claim_thicker(t)
     assert thicker.verdict != "reproduced" or "2 dof" in thicker.test
     assert "by seed" in thicker.test
+
+
+def test_single_run_odds_also_for_one_starting_layout_at_every_mu():
+    """The paper shows single runs, and does not say whether its runs at different mu started
+    from one layout. Runs of one seed share theirs: where they move together (a seed offset of
+    8 % against a 1 % scatter), one seed's curve shows a spurious maximum far less often than
+    runs from fresh layouts would (the table said only the latter)."""
+    t = table(lambda mu: 300.0, noise=3.0)
+    offset = {1: -24.0, 2: 0.0, 3: 24.0}
+    for name in ("plate", "xz", "paper", "symmetric"):
+        t[f"tau_{name}_total_Pa"] += t["system.seed"].map(offset)
+    rho = claims.layout_correlation(t, "tau_plate_total_Pa")
+    assert rho > 0.9
+    odds = claims.single_run_table(t)
+    row = odds[odds["component"] == "plate"].iloc[0]
+    assert row["layout_correlation"] == pytest.approx(rho)
+    assert row["interior_5%_flat"] > 0.02  # a 8 % scatter between fresh layouts
+    assert row["interior_5%_flat_one_layout"] < row["interior_5%_flat"] / 10
+    d = claims.claim_optimum(t, "plate")
+    assert "all from one layout" in d.evidence

@@ -311,6 +311,49 @@ def test_a_single_run_by_margin_against_the_integral():
     assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, 0.0, fall_margin=1.0) == 0.0
 
 
+def test_a_single_run_of_one_layout_at_every_condition_against_the_integral():
+    """Runs of one seed share its starting layout at every mu: with a correlation rho between
+    them, y_i = mean + sd (sqrt(rho) z0 + sqrt(1 - rho) z_i). Given z0 the three are independent
+    around mean + sd sqrt(rho) z0 with sd sqrt(1 - rho): the chance is that of independent runs
+    averaged over z0. Independent draws (rho 0) overstate it; at rho 1 no run stands above the
+    others."""
+    mean, sd, margin, rho = 100.0, 5.0, 0.10, 0.66
+
+    def given(shift, spread):  # the middle one exceeds both others by the factor 1 + margin
+        def integrand(z):
+            return stats.norm.pdf(z) * stats.norm.cdf(((shift + spread * z) / (1 + margin) - shift) / spread) ** 2
+        return integrate.quad(integrand, -10, 10)[0]
+
+    exact = integrate.quad(lambda z0: stats.norm.pdf(z0) * given(mean + sd * math.sqrt(rho) * z0,
+                                                                 sd * math.sqrt(1 - rho)), -8, 8)[0]
+    independent = given(mean, sd)
+    assert exact < independent / 10  # 2.7e-4 against 0.0235
+    got = v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, margin, correlation=rho, n_draws=2_000_000)
+    assert got == pytest.approx(exact, rel=0.25, abs=5e-5), (got, exact)
+    assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, margin, correlation=0.0) == pytest.approx(
+        independent, abs=0.002)
+    assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, margin, correlation=1.0) == 0.0
+    # without a margin the largest is the middle one with probability 1/3 whatever the correlation
+    assert v.single_run_chance([1, 2, 3], [mean] * 3, [sd] * 3, 0.0, correlation=0.9) == pytest.approx(1 / 3, abs=0.005)
+
+
+def test_the_correlation_of_one_seed_across_conditions_from_a_seeds_by_conditions_block():
+    """The intraclass correlation of the relative deviations (a two-way layout, seeds x
+    conditions, one run each): 1 for a pure seed effect, 0 (clamped) when the seeds have the
+    same mean deviation; on a large simulated block it recovers the correlation it was made with."""
+    conditions = np.array([100.0, 150.0, 220.0, 300.0])
+    seed_effect = np.array([[-0.02], [0.0], [0.03]])
+    assert v.seed_correlation(conditions * (1 + seed_effect)) == pytest.approx(1.0)
+    noise = np.array([[0.01, -0.01, 0.02, -0.02], [-0.01, 0.01, -0.02, 0.02], [0.0, 0.0, 0.0, 0.0]])
+    assert v.seed_correlation(conditions * (1 + noise)) == 0.0
+    rng = np.random.default_rng(3)
+    rho, n_seeds = 0.6, 4000
+    dev = 0.05 * (math.sqrt(rho) * rng.standard_normal((n_seeds, 1))
+                  + math.sqrt(1 - rho) * rng.standard_normal((n_seeds, 4)))
+    assert v.seed_correlation(conditions * (1 + dev)) == pytest.approx(rho, abs=0.05)
+    assert math.isnan(v.seed_correlation(conditions[None, :]))  # one seed: unknown
+
+
 def test_an_optimum_at_its_margins_is_excluded_at_most_at_the_stated_rate():
     """'Excluded' if the rise's or the fall's upper bound is below its margin: two one-sided
     tests, either of which excludes, so each must be at half the stated error (2.5 % in all).

@@ -66,6 +66,7 @@ from mrlammps.studies.verdicts import (
     pooled_relative_sd,
     quadratic_bow,
     relative_change,
+    seed_correlation,
     single_run_chance,
 )
 
@@ -348,13 +349,14 @@ def claim_flat(g: pd.DataFrame, component: str, margin: float = FLAT_MARGIN) -> 
 
 def single_run_odds(groups: dict[float, np.ndarray], margin: float, left: float, right: float,
                     window: tuple[float, float] | None, fall_margin: float | None = None,
-                    seed: int = 0) -> tuple[float, float, list[float]]:
+                    seed: int = 0, correlation: float = 0.0) -> tuple[float, float, list[float]]:
     """The chance that one run per mu of the campaign's large-friction grid shows an optimum
     above the value at ``left`` by ``margin`` and at ``right`` by ``fall_margin`` (its largest
     value inside ``window``): when the true curve is flat (every mu at the mean of the means)
     and when it is the measured one. The run-to-run scatter is the between-seed SD relative to
-    the mean, pooled over mu, with its own uncertainty (chi2 on the pooled dof). Also the mu
-    values used."""
+    the mean, pooled over mu, with its own uncertainty (chi2 on the pooled dof). ``correlation``:
+    between the runs of one curve (0: a fresh starting layout per mu; a seed's own correlation
+    across mu, ``layout_correlation``: one layout for the whole curve). Also the mu values used."""
     groups = {k: v for k, v in groups.items() if any(math.isclose(k, m) for m in LARGE_FRICTION_GRID)}
     cv, dof = pooled_relative_sd(list(groups.values()))
     if not math.isfinite(cv):
@@ -363,9 +365,22 @@ def single_run_odds(groups: dict[float, np.ndarray], margin: float, left: float,
     means = np.array([v.mean() for v in groups.values()])
     flat = np.full(len(mus), means.mean())
     kwargs = dict(margin=margin, fall_margin=fall_margin, dof=float(dof), window=window, left=left, right=right,
-                  n_draws=40_000, seed=seed)
+                  n_draws=40_000, seed=seed, correlation=correlation)
     return (single_run_chance(mus, flat, cv * flat, **kwargs), single_run_chance(mus, means, cv * means, **kwargs),
             list(groups))
+
+
+def layout_correlation(g: pd.DataFrame, y: str, mus: list[float] | None = None) -> float:
+    """The correlation between the runs of one seed (one starting layout) at different mu, from
+    the seeds x mu block of ``y`` (the mu of ``mus``; seeds missing a mu left out): the
+    intraclass correlation of their relative deviations (verdicts.seed_correlation). nan
+    without a seed column or with fewer than 2 complete seeds."""
+    if SEED not in g.columns:
+        return math.nan
+    block = g.pivot_table(index=SEED, columns=MU, values=y, aggfunc="mean")
+    if mus is not None:
+        block = block[[c for c in block.columns if any(math.isclose(c, m) for m in mus)]]
+    return seed_correlation(block.to_numpy(dtype=float))
 
 
 def claim_optimum(g: pd.DataFrame, component: str, margin: float = STRONG, fall: float = FALL) -> Decision | None:
@@ -396,9 +411,15 @@ def claim_optimum(g: pd.DataFrame, component: str, margin: float = STRONG, fall:
             f"at the grid's end ({resampled})"))
     if len(groups) >= 3 and left < PAPER_WINDOW[0] and right > PAPER_WINDOW[1]:
         flat, measured, grid = single_run_odds(groups, margin, left, right, PAPER_WINDOW, fall)
-        parts.append(f"one run per mu (mu {'/'.join(f'{m:g}' for m in grid)}) shows such an optimum by "
-                     f"chance with probability {chance(flat)} if the curve is flat, {chance(measured)} if it is as "
-                     "measured")
+        rho = layout_correlation(g, column(component), grid)
+        text = (f"one run per mu (mu {'/'.join(f'{m:g}' for m in grid)}), each from its own starting layout, "
+                f"shows such an optimum by chance with probability {chance(flat)} if the curve is flat, "
+                f"{chance(measured)} if it is as measured")
+        if math.isfinite(rho):
+            flat1, measured1, _ = single_run_odds(groups, margin, left, right, PAPER_WINDOW, fall, correlation=rho)
+            text += (f"; all from one layout (one seed's runs correlate by {rho:.2g} across mu): "
+                     f"{chance(flat1)} and {chance(measured1)}")
+        parts.append(text)
     reason = f" ({test.reason})" if test.reason else ""
     return Decision(VERDICT[test.verdict] + reason,
                     f"rise (mu {left:g} -> candidate) and fall (candidate -> mu {right:g}) as ratios, 95 % Fieller "
@@ -694,14 +715,22 @@ def single_run_table(pool: pd.DataFrame, margins: tuple[float, ...] = (0.0, 0.05
             mus = sorted(groups)
             if len(mus) < 4 or 1.5 not in groups or mus[-1] <= PAPER_WINDOW[1]:
                 continue
+            rho = layout_correlation(g, column(component), mus)
             row = dict(zip(keys, key)) | {"component": component, "mu": "/".join(f"{m:g}" for m in mus),
                                           "seeds": seeds_of(groups),
-                                          "pooled_cv_percent": 100 * pooled_relative_sd(list(groups.values()))[0]}
-            for m in margins:
-                flat, measured, _ = single_run_odds(groups, m, mus[0], mus[-1], None)
-                row[f"interior_{100 * m:g}%_flat"], row[f"interior_{100 * m:g}%_measured"] = flat, measured
-            flat, measured, _ = single_run_odds(groups, STRONG, 1.5, mus[-1], PAPER_WINDOW, FALL)
-            row["paper_shape_flat"], row["paper_shape_measured"] = flat, measured
+                                          "pooled_cv_percent": 100 * pooled_relative_sd(list(groups.values()))[0],
+                                          "layout_correlation": rho}
+            # each mu from its own starting layout (correlation 0), then every mu from one layout
+            # (a seed's runs, correlated by rho across mu); the paper does not say which it ran
+            for suffix, r in (("", 0.0), ("_one_layout", rho)):
+                if not math.isfinite(r):
+                    continue
+                for m in margins:
+                    flat, measured, _ = single_run_odds(groups, m, mus[0], mus[-1], None, correlation=r)
+                    row[f"interior_{100 * m:g}%_flat{suffix}"] = flat
+                    row[f"interior_{100 * m:g}%_measured{suffix}"] = measured
+                flat, measured, _ = single_run_odds(groups, STRONG, 1.5, mus[-1], PAPER_WINDOW, FALL, correlation=r)
+                row[f"paper_shape_flat{suffix}"], row[f"paper_shape_measured{suffix}"] = flat, measured
             rows.append(row)
     return pd.DataFrame(rows)
 

@@ -486,19 +486,29 @@ def pooled_relative_sd(groups: Sequence[Sequence[float]]) -> tuple[float, int]:
 def single_run_chance(x: Sequence[float], means: Sequence[float], sds: Sequence[float], margin: float,
                       dof: float = math.inf, window: tuple[float, float] | None = None,
                       left: float | None = None, right: float | None = None, fall_margin: float | None = None,
-                      n_draws: int = 200_000, seed: int = 0) -> float:
+                      n_draws: int = 200_000, seed: int = 0, correlation: float = 0.0) -> float:
     """The probability that one run per condition (value ~ normal(mean, sd)) shows an optimum:
     its largest value lies inside ``window`` (default: anywhere but the grid's ends) and
     exceeds the value at ``left`` (default: the grid's first) by the relative ``margin`` and
     the value at ``right`` (default: the grid's last) by ``fall_margin`` (default: ``margin``).
     With a finite ``dof`` the sd is itself uncertain (estimated from replicates): each draw
-    scales it by sqrt(dof / chi2_dof), one factor for all conditions (a pooled sd)."""
+    scales it by sqrt(dof / chi2_dof), one factor for all conditions (a pooled sd).
+
+    ``correlation``: between the runs of one draw, as between runs of one seed (one starting
+    layout) at every condition: each deviation is sd (sqrt(rho) z0 + sqrt(1 - rho) z_i). 0: a
+    fresh layout per condition. A positive correlation moves the runs together, so a flat curve
+    shows a spurious maximum less often."""
     fall_margin = margin if fall_margin is None else fall_margin
+    if not 0.0 <= correlation <= 1.0:
+        raise ValueError(f"correlation must be in [0, 1], got {correlation}")
     xs = np.asarray(x, dtype=float)
     m, s = np.asarray(means, dtype=float), np.asarray(sds, dtype=float)
     rng = np.random.default_rng(seed)
     factor = np.sqrt(dof / rng.chisquare(dof, size=(n_draws, 1))) if math.isfinite(dof) else 1.0
-    y = m + factor * s * rng.standard_normal((n_draws, len(xs)))
+    z = rng.standard_normal((n_draws, len(xs)))
+    if correlation > 0:  # (drawn after z: without a correlation the draws are those of before)
+        z = math.sqrt(1.0 - correlation) * z + math.sqrt(correlation) * rng.standard_normal((n_draws, 1))
+    y = m + factor * s * z
     j = np.argmax(y, axis=1)
     top = y[np.arange(n_draws), j]
     if window is None:
@@ -510,3 +520,25 @@ def single_run_chance(x: Sequence[float], means: Sequence[float], sds: Sequence[
     inside &= (j != i_left) & (j != i_right)
     above = (top >= (1 + margin) * y[:, i_left]) & (top >= (1 + fall_margin) * y[:, i_right])
     return float(np.mean(inside & above))
+
+
+def seed_correlation(values: np.ndarray) -> float:
+    """The correlation between runs of one seed at different conditions, from a seeds x
+    conditions block of one run each (rows with a missing value dropped): the intraclass
+    correlation of the relative deviations from each condition's mean in the two-way layout,
+    (MS_seed - MS_residual) / (MS_seed + (conditions - 1) MS_residual), clamped at 0 (a negative
+    estimate is noise about no seed effect). nan with fewer than 2 complete seeds or conditions."""
+    block = np.asarray(values, dtype=float)
+    block = block[np.all(np.isfinite(block), axis=1)] if block.ndim == 2 else np.empty((0, 0))
+    n_seeds, n_conditions = block.shape if block.ndim == 2 else (0, 0)
+    if n_seeds < 2 or n_conditions < 2:
+        return math.nan
+    r = block / block.mean(axis=0) - 1.0
+    seed_means = r.mean(axis=1)
+    ms_seed = n_conditions * float(np.sum((seed_means - seed_means.mean()) ** 2)) / (n_seeds - 1)
+    residual = r - seed_means[:, None]
+    ms_residual = float(np.sum(residual**2)) / ((n_seeds - 1) * (n_conditions - 1))
+    if ms_residual == 0.0:
+        return 1.0 if ms_seed > 0 else math.nan
+    icc = (ms_seed - ms_residual) / (ms_seed + (n_conditions - 1) * ms_residual)
+    return float(min(max(icc, 0.0), 1.0))
