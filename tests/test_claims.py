@@ -345,3 +345,29 @@ def test_single_run_odds_also_for_one_starting_layout_at_every_mu():
     assert row["interior_5%_flat_one_layout"] < row["interior_5%_flat"] / 10
     d = claims.claim_optimum(t, "plate")
     assert "all from one layout" in d.evidence
+
+
+def test_a_move_of_the_optimum_counts_resamples_without_one_against_the_claim():
+    """Claim 7's interval of the optimum's move came from the resamples in which both curves have
+    an interior maximum only. With a noisy interior mu (3.0) beside tight ends, the optimum at
+    1.5 is shown, but 7.5 % of the pooled resamples put the largest value at an end: the move is
+    unknown there. It said 'reproduced' ([-0.24, +0.26] within +-0.5) from the other 92.5 %; such
+    resamples now count as outside on either side, so more than 5 % of them leave the 90 %
+    interval unbounded: inconclusive. A sharper optimum (1.5 at 150) keeps its verdict."""
+    rate = "shear.rate_per_s"
+
+    def curve_table(top):
+        rows = []
+        values = {0.5: [100.0, 100.2, 99.8], 1.5: [top, top + 0.2, top - 0.2], 2.0: [104.0, 104.2, 103.8],
+                  3.0: [40.0, 60.0, 80.0], 3.75: [100.0, 100.1, 99.9]}
+        for r in (60.0, 100.0):
+            for mu, vals in values.items():
+                for s, x in enumerate(vals, start=1):
+                    rows.append({"friction.mu": mu, "system.seed": s, rate: r, "status": "completed",
+                                 "tau_plate_total_Pa": x})
+        return pd.DataFrame(rows)
+
+    d = claims.claim_optimum_shift(curve_table(130.0), rate, "plate", True)
+    assert d.verdict.startswith("inconclusive"), (d.verdict, d.evidence)
+    assert "92 % of resamples" in d.evidence or "93 % of resamples" in d.evidence
+    assert claims.claim_optimum_shift(curve_table(150.0), rate, "plate", True).verdict == "reproduced"

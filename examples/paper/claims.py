@@ -594,7 +594,8 @@ def claim_optimum_shift(table: pd.DataFrame, by: str, component: str, same: bool
     shift, share = optimum_shift(list(ca), list(ca.values()), list(cb), list(cb.values()),
                                  level=EQUIVALENCE_LEVEL if same else EFFECT_LEVEL)
     texts.append(f"move of the optimum {shift.estimate:+.3g} [{shift.lower:+.3g}, {shift.upper:+.3g}] in mu "
-                 + (f"({100 * shift.level:.4g} %, {100 * share:.0f} % of resamples with an optimum in both)"
+                 + (f"({100 * shift.level:.4g} %, {100 * share:.0f} % of resamples with an optimum in both; the others "
+                    "count as beyond either bound)"
                     if math.isfinite(share) else "(no interval: one seed per mu)"))
     if same:
         verdict = VERDICT[equivalence_of_interval(shift, SHIFT_MARGIN)]

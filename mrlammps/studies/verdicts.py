@@ -298,13 +298,22 @@ def optimum_shift(x_a: Sequence[float], groups_a: Sequence[Sequence[float]], x_b
                   seed: int = 0) -> tuple[Interval, float]:
     """The move of the optimum from curve a to curve b (x_opt(b) - x_opt(a)) with its
     bootstrap interval over both curves' seeds, and the share of paired resamples in which
-    both curves have an interior maximum (the others are left out of the interval)."""
+    both curves have an interior maximum. In the others the move is unknown: they count as
+    lying beyond either bound (below the lower, above the upper), so the interval is unbounded
+    on a side when more than (1 - level) / 2 of the resamples have no optimum in one curve."""
     loc_a, draws_a = locate_optimum(x_a, groups_a, n_boot, level, seed)
     loc_b, draws_b = locate_optimum(x_b, groups_b, n_boot, level, seed + 1)
     diff = draws_b - draws_a
-    diff = diff[np.isfinite(diff)]
+    known = np.isfinite(diff)
     q = (1 - level) / 2
-    lo, hi = (np.quantile(diff, [q, 1 - q]) if len(diff) else (math.nan, math.nan))
+    if known.all():
+        lo, hi = (float(v) for v in np.quantile(diff, [q, 1 - q]))
+    elif known.any():  # order statistics: infinities cannot be interpolated
+        lo = float(np.quantile(np.where(known, diff, -np.inf), q, method="inverted_cdf"))
+        hi = float(np.quantile(np.where(known, diff, np.inf), 1 - q, method="inverted_cdf"))
+    else:
+        lo, hi = math.nan, math.nan
+    diff = diff[known]
     # a curve of single runs was not resampled: the share of resamples with both maxima is unknown
     share = float(len(diff) / n_boot) if math.isfinite(loc_a.p_interior) and math.isfinite(loc_b.p_interior) else math.nan
     return Interval(loc_b.x - loc_a.x, float(lo), float(hi), level, math.nan), share
