@@ -174,6 +174,23 @@ def test_optimum_without_seeds_uses_the_within_run_errors_and_two_mu_values_say_
     assert "only 2 mu values" in two["verdict"] and not two["significant"]
 
 
+def test_the_chi_square_of_single_runs_counts_only_the_conditions_with_an_error():
+    """A run without a within-run error (sem 0: too few samples) is left out of the chi-square
+    of flatness, and so is its degree of freedom: 3 mu, one without an error, is a chi-square of
+    the other two on 1 dof (it kept len - 1 = 2 dof, a p-value too large)."""
+    from scipy import stats as st
+
+    from mrlammps.studies.optima import friction_optima
+
+    t = _table([0.1, 0.2, 0.3], [1], {0.1: 100, 0.2: 104, 0.3: 100.5}, [0.0], 2.0)
+    t.loc[t["friction.mu"] == 0.3, "tau_plate_total_Pa_sem"] = 0.0
+    row = friction_optima(t).iloc[0]
+    chi2 = (100 - 102) ** 2 / 4 + (104 - 102) ** 2 / 4  # the weighted mean of 100 and 104, errors 2: 102
+    assert row["p_flat"] == pytest.approx(st.chi2.sf(chi2, 1), rel=1e-6)
+    one = _table([0.1, 0.2, 0.3], [1], {0.1: 100, 0.2: 104, 0.3: 100.5}, [0.0], 0.0)
+    assert np.isnan(friction_optima(one).iloc[0]["p_flat"])  # no errors at all: nothing to test
+
+
 def test_optimum_of_a_mu_axis_zipped_with_the_run_time():
     """#25 item 1: a field zipped with mu (the run time of a fixed strain) moves with it; the
     optimum is found over the mu values, not refused group by group with one mu each."""

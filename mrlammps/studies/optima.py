@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import math
+
 from pathlib import Path
 
 import numpy as np
@@ -52,8 +54,9 @@ def friction_optima(
             diff_err = float(np.hypot(sems[b], sems[r]))
             p_runner = float(2 * st.norm.sf(abs(means[b] - means[r]) / diff_err)) if diff_err > 0 else float("nan")
             w = 1 / np.where(sems > 0, sems, np.nan) ** 2
-            chi2 = float(np.nansum(w * (means - np.nansum(w * means) / np.nansum(w)) ** 2))
-            p_flat = float(st.chi2.sf(chi2, len(g) - 1))
+            with_error = int(np.isfinite(w).sum())  # a run without an error is no term, and no dof
+            chi2 = float(np.nansum(w * (means - np.nansum(w * means) / np.nansum(w)) ** 2)) if with_error else math.nan
+            p_flat = float(st.chi2.sf(chi2, with_error - 1)) if with_error >= 2 else float("nan")
             method = "within-run errors: z (best vs runner-up), chi-square (flat)"
         draws = rng.normal(means, sems, size=(n_boot, len(mus)))
         picks = mus[np.argmax(draws, axis=1)]
