@@ -102,6 +102,27 @@ def test_overwrite_deletes_only_what_the_run_wrote(tmp_path):
     assert "summary.json" in listed and not set(mine) & set(listed)
 
 
+def test_overwrite_never_takes_a_users_own_lammps_files_for_an_old_run(tmp_path, capsys):
+    """A directory without mrlammps's file list counted as a run from before the lists when it
+    held any log.lammps, summary.json, time series or dump, and --overwrite then emptied it: a
+    user's own LAMMPS log and everything beside it were deleted. Only a directory whose deck or
+    summary names mrlammps is such a run; anything else stops the command, and nothing goes."""
+    out = tmp_path / "mylammps"
+    out.mkdir()
+    mine = {"log.lammps": "LAMMPS (22 Jul 2025)\nmy own run\n", "in.my.lammps": "units lj\n",
+            "rheometer_data.csv": "H,M\n", "my_settings.json": "{}\n", "fig.png": "x\n"}
+    for name, text in mine.items():
+        (out / name).write_text(text)
+    for command in (["run", "-o", str(out), "--quiet"], ["render", "-o", str(out)]):
+        for flag in ([], ["--overwrite"]):
+            assert main([*command, *flag, *sets(*TINY)]) == 2
+            line = one_line(capsys.readouterr().err)
+            assert "log.lammps" in line and "did not write" in line, line
+            assert "use --overwrite" not in line  # it would not help: nothing of the user's is deleted
+            for name, text in mine.items():
+                assert (out / name).read_text() == text, (command, flag, name)
+
+
 # 5 -------------------------------------------------------------------------------------------
 
 MATRIX = """

@@ -71,7 +71,8 @@ def test_overwrite_leaves_nothing_of_the_earlier_run(tmp_path):
 def test_overwrite_never_empties_a_directory_holding_other_files(tmp_path, capsys):
     out = tmp_path / "r"
     out.mkdir()
-    (out / "summary.json").write_text('{"status": "completed"}\n')
+    # a run of mrlammps from before the file lists (its summary names the package), and a file of the user's
+    (out / "summary.json").write_text('{"status": "completed", "provenance": {"mrlammps": "0.1.0"}}\n')
     (out / "notes.txt").write_text("mine\n")
     assert main(["run", "-o", str(out), "--quiet", "--overwrite", *sets(*TINY, "run.dump_frames=0")]) == 2
     err = one_error_line(capsys.readouterr().err)

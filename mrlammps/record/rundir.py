@@ -101,7 +101,7 @@ def _known_files(run_dir: Path) -> set[str]:
     listed = written_files(run_dir)
     if listed is not None:
         return listed
-    if not _holds_run_markers(run_dir):
+    if not holds_run(run_dir):
         return set()
     return {p.name for p in run_dir.iterdir() if p.is_file() and _is_run_file(p.name)}
 
@@ -130,11 +130,35 @@ def _holds_run_markers(run_dir: Path, listed: set[str] | None = None) -> bool:
     return any((run_dir / name).exists() for name in RUN_MARKERS if listed is None or name in listed)
 
 
+def _written_by_mrlammps_before_file_lists(run_dir: Path) -> bool:
+    """Whether a directory without a file list is a run mrlammps wrote before the lists: its
+    deck carries the package's header, or its summary names the package in its provenance. A
+    log.lammps, summary or time series of the user's own (an LAMMPS run of theirs) is not one."""
+    try:
+        with open(run_dir / DECK_FILE, encoding="utf-8", errors="replace") as fh:
+            if fh.readline().startswith("# mrlammps "):
+                return True
+    except OSError:
+        pass
+    try:
+        summary = json.loads((run_dir / SUMMARY_FILE).read_text())
+    except (OSError, ValueError):
+        return False
+    provenance = summary.get("provenance") if isinstance(summary, dict) else None
+    return isinstance(provenance, dict) and "mrlammps" in provenance
+
+
 def holds_run(run_dir: str | Path) -> bool:
     """True if ``run_dir`` holds (part of) a run: a summary, a time series, a log or a dump
-    written by the package (any such file, in a directory from before the file lists)."""
+    written by the package (in a directory from before the file lists: any such file beside
+    the package's deck or summary)."""
     run_dir = Path(run_dir)
-    return _holds_run_markers(run_dir, written_files(run_dir)) if run_dir.is_dir() else False
+    if not run_dir.is_dir():
+        return False
+    listed = written_files(run_dir)
+    if listed is None:
+        return _holds_run_markers(run_dir) and _written_by_mrlammps_before_file_lists(run_dir)
+    return _holds_run_markers(run_dir, listed)
 
 
 def foreign_entries(run_dir: Path) -> list[str]:
