@@ -303,6 +303,23 @@ def check_continuation(run_dir: str | Path, time_s: float, average_from_s: float
     return continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)
 
 
+def check_continued_window(scene: Scene, earlier_rows: list[dict], resume_time_s: float, interval_s: float,
+                           min_samples: int = MIN_WINDOW_SAMPLES) -> None:
+    """Refuse (DeckError) a continuation whose averaging window would hold fewer than
+    ``min_samples`` samples, the rule every run keeps: the samples already taken in it, and
+    those the continuation takes from ``resume_time_s`` to the end at one every ``interval_s``
+    (the sample spacing at the resume point; the last sample at the end)."""
+    start, end = scene.average_from, scene.run.time_s
+    taken = sum(1 for row in earlier_rows if row["time_s"] >= start * (1 - 1e-12))
+    ahead = max(0.0, end - max(start, resume_time_s))
+    new = math.ceil(ahead / interval_s - 1e-9) if interval_s > 0 else 0
+    if taken + new < min_samples:
+        raise DeckError(
+            f"the averaging window ({start:.4g}-{end:.4g} s) would hold {taken + new} samples (one every "
+            f"{interval_s:.3g} s), fewer than the {min_samples} an error bar needs: give an earlier --average-from "
+            "or a longer --time")
+
+
 def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | None = None,
                  progress: bool = False, threads: int = 1, stop: StopRequest | None = None) -> RunResult:
     """Extend the run in ``run_dir`` from its last checkpoint to ``time_s`` seconds of
@@ -321,12 +338,13 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
         new_scene = continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)
         resume = ResumePoint(restart_file=checkpoint.restart_file, step=checkpoint.step,
                              sample_every=checkpoint.sample_every, dump_every_samples=checkpoint.dump_every_samples)
+        earlier = rows_up_to(run_dir, checkpoint.samples)
         try:
             deck = build_deck(new_scene, plugin_path, resume=resume)
             check_sampling(new_scene, deck.timestep.dt_s, deck.total_steps, deck.sample_every, 0)
+            check_continued_window(new_scene, earlier, checkpoint.time_s, deck.sample_every * deck.timestep.dt_s)
         except DeckError as exc:
             raise DeckError(f"{exc}. ({plugin_note})") from None
-        earlier = rows_up_to(run_dir, checkpoint.samples)
         # frames the continuation writes again: after the checkpoint (a killed run), and on the
         # fixed schedule the checkpoint's own (a new LAMMPS dumps at the setup of a dump step)
         rewrites_own = not deck.adaptive_timestep and deck.dump_every and checkpoint.step % deck.dump_every == 0

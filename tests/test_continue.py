@@ -146,6 +146,27 @@ def test_the_command_continues_and_refuses_what_it_cannot_continue(tmp_path, cap
     assert "not the scene of the checkpoint" in refused(str(run), "--time", f"{4 * t_ms}ms")
 
 
+def test_a_continuation_whose_window_is_too_short_is_refused_before_it_runs(tmp_path, capsys):
+    """`continue --average-from` set the window without the rule every run keeps: at least 8
+    samples in it (MIN_WINDOW_SAMPLES), before anything runs. A window of one sample ran and
+    was called completed and stationary, and its scene.toml was one `run` refuses."""
+    run = tmp_path / "r"
+    first = run_scene(scene([], INTERVALS, 0), run)
+    times = first.timeseries["time_s"].to_numpy()
+    interval_ms = float(times[1] - times[0]) * 1e3
+    end_ms = 2 * float(times[-1]) * 1e3
+    before = (run / "timeseries.csv").read_text()
+    assert main(["continue", str(run), "--time", f"{end_ms!r}ms", "--average-from",
+                 f"{end_ms - 0.5 * interval_ms!r}ms", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "Traceback" not in err, err
+    assert "averaging window" in err and "fewer than the 8" in err and "--average-from" in err, err
+    assert (run / "timeseries.csv").read_text() == before  # nothing ran
+    # a window of 8 sample intervals, all in the continuation, is enough
+    assert main(["continue", str(run), "--time", f"{end_ms!r}ms", "--average-from",
+                 f"{end_ms - 8 * interval_ms!r}ms", "--quiet"]) == 0
+
+
 def test_a_resumed_sweep_continues_its_interrupted_runs_instead_of_starting_them_again(tmp_path):
     planned = scene([], INTERVALS, 0)
     whole = run_scene(planned, tmp_path / "whole")
