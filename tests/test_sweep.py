@@ -287,6 +287,27 @@ def test_a_merged_sweep_labels_every_run_with_its_own_fixed_conditions(tmp_path)
     assert pd.isna(table.loc[0.7, "kinetics.normal_force_cap"])
 
 
+def test_a_merged_sweep_tells_apart_runs_whose_base_scenes_differ(tmp_path):
+    """Two matrices over the same axis, merged, whose base scenes differ (seed 7 and cut-off 3 d
+    against seed 8 and cut-off 2.6 d): the table had columns only for axes and [set] fields, so
+    its two rows at mu 0.5 looked the same and plot and optima averaged different physics as
+    seeds. Every scene field that differs between the runs is now a column of the table."""
+    from mrlammps.analyses.plots import split_runs
+
+    for name, seed, cutoff in (("s7", 7, 3.0), ("s8", 8, 2.6)):
+        (tmp_path / f"{name}.toml").write_text(f'name = "{name}"\n[system]\nseed = {seed}\n[dipole]\ncutoff_d = {cutoff}\n')
+    out = tmp_path / "sweep"
+    for name in ("s7", "s8"):
+        m = write_matrix(tmp_path / f"m_{name}.toml", mus="[0.5]")
+        m.write_text(f'base = "{name}.toml"\n' + m.read_text().replace('"dipole.cutoff_d" = 3.0\n', ""))
+        run_sweep(m, out, jobs=1, progress=False, merge=(name == "s8"))
+    table = collect(out)
+    assert sorted(table["system.seed"]) == [7, 8]
+    assert sorted(table["dipole.cutoff_d"]) == [2.6, 3.0]
+    rule = split_runs(table, "friction.mu")
+    assert "dipole.cutoff_d" in rule.split  # two curves, never one average
+
+
 def test_a_merged_manifest_from_before_per_run_conditions_labels_runs_by_their_matrix(tmp_path):
     """sweep.json written before runs recorded their fixed conditions, two matrices merged
     (one with the cap 10, one without, told apart by the fields they vary): each pending row

@@ -130,7 +130,40 @@ def collect(sweep_dir: str | Path, manifest: dict[str, Any] | None = None) -> pd
         else:
             row.update(unfinished_state(sweep_dir / run["dir"]))
         rows.append(row)
+    if len(definitions) > 1:  # merged matrices: their base scenes may differ beyond axes and [set]
+        _add_differing_scene_fields(rows, [sweep_dir / run["dir"] for run in manifest["runs"]])
     return pd.DataFrame(rows)
+
+
+def _scene_fields(run_dir: Path) -> dict[str, Any]:
+    """The run's resolved scene.toml as dotted fields (section.key; a table within a section as
+    its text), or {} for a run that has none yet."""
+    if not (run_dir / SCENE_FILE).exists():
+        return {}
+    try:
+        data = RunRecord(run_dir).scene_data
+    except (SceneError, OSError, ValueError):
+        return {}
+    fields = {}
+    for section, values in data.items():
+        if isinstance(values, dict):
+            for key, value in values.items():
+                fields[f"{section}.{key}"] = value if not isinstance(value, (dict, list)) else str(value)
+    return fields
+
+
+def _add_differing_scene_fields(rows: list[dict[str, Any]], run_dirs: list[Path]) -> None:
+    """A column for every scene field that differs between the runs that have a scene and is
+    not a column yet (a merged sweep's matrices may fix it through their base scenes): without
+    it their rows look alike and aggregations would average different physics as replicates."""
+    scenes = [_scene_fields(d) for d in run_dirs]
+    present = set().union(*(r.keys() for r in rows)) if rows else set()
+    names = sorted(set().union(*(s.keys() for s in scenes if s)) - present) if any(scenes) else []
+    for name in names:
+        values = {str(s.get(name)) for s in scenes if s}
+        if len(values) > 1:
+            for row, s in zip(rows, scenes):
+                row[name] = cell(s.get(name)) if s else None
 
 
 _UNKNOWN = object()
