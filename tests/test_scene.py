@@ -108,6 +108,24 @@ def test_validate_command_exits_2_and_no_run_starts(tmp_path, capsys):
     assert not out.exists()
 
 
+@pytest.mark.parametrize("setting, says", [
+    ("run.time_s=1e-12", "shorter than one time step"),
+    ("run.average_from_s=0.0004999", "fewer than the 8"),
+    ("run.sample_every_steps=100000", "fewer than the 8"),
+])
+def test_validate_refuses_what_run_refuses_for_its_sampling(tmp_path, capsys, setting, says):
+    """validate said 'valid' for scenes that run and render refuse before LAMMPS starts: a run
+    shorter than a time step, an averaging window of fewer than 8 samples."""
+    tiny = ["--set", "system.n_particles=50", "--set", "system.volume_fraction=0.05", "--set", "dipole.cutoff_d=3.0",
+            "--set", "run.time_s=0.0005",
+            "--set", setting]
+    assert main(["run", "-o", str(tmp_path / "r"), "--quiet", *tiny]) == 2
+    assert says in capsys.readouterr().err
+    assert main(["validate", *tiny]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "Traceback" not in err, err
+
+
 def test_console_script_reports_toml_syntax_errors(tmp_path):
     bad = tmp_path / "broken.toml"
     bad.write_text("[friction\nmu = 1\n")

@@ -308,6 +308,20 @@ def test_a_merged_sweep_tells_apart_runs_whose_base_scenes_differ(tmp_path):
     assert "dipole.cutoff_d" in rule.split  # two curves, never one average
 
 
+def test_a_sweep_refuses_a_run_no_deck_can_run_before_anything_is_written(tmp_path, capsys):
+    """An axis value that `run` refuses (a run shorter than one time step) was bad input found
+    only when its run started: the sweep recorded a failed run (exit 1), and a dry run stopped
+    half-way with a partial directory. Now one line naming the run, exit 2, nothing written."""
+    m = write_matrix(tmp_path / "m.toml", extra='[[zip]]\n"run.time_s" = [1e-12, 0.0005]\n"system.seed" = [1, 2]')
+    m.write_text(m.read_text().replace('"run.time_s" = 0.0005\n', ""))
+    for extra in ([], ["--dry-run"]):
+        out = tmp_path / f"s{len(extra)}"
+        assert main(["sweep", str(m), "-o", str(out), "-j", "1", *extra]) == 2
+        err = capsys.readouterr().err
+        assert "shorter than one time step" in err and "run.time_s" in err and "Traceback" not in err, err
+        assert not out.exists()
+
+
 def test_a_merged_manifest_from_before_per_run_conditions_labels_runs_by_their_matrix(tmp_path):
     """sweep.json written before runs recorded their fixed conditions, two matrices merged
     (one with the cap 10, one without, told apart by the fields they vary): each pending row

@@ -13,7 +13,7 @@ from mrlammps.cli.common import (
     load_scene_args,
     parse_time_s,
 )
-from mrlammps.deck.build import build_deck, deck_problems, quotable_path
+from mrlammps.deck.build import build_deck, deck_problems, quotable_path, sampling_problems
 from mrlammps.deck.cost import cost_line
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.interrupts import ignore_further, stop_requests
@@ -38,7 +38,8 @@ from mrlammps.simulate import check_continuation, continue_run, prepare, run_sce
 
 def cmd_validate(args) -> int:
     scene = load_scene_args(args)
-    problems = deck_problems(scene)  # what no deck can run: refused by `run` before LAMMPS starts
+    # what no deck can run, and sampling too short for an error bar: refused by `run` before LAMMPS starts
+    problems = deck_problems(scene) or sampling_problems(scene)
     if problems:
         raise SceneError(problems, args.scene or "default scene")
     print(f"{args.scene or 'default scene'}: valid (scene hash {scene.content_hash()})")

@@ -522,6 +522,27 @@ def deck_problems(scene: Scene, dv: Derived | None = None, *, positions_given: b
     return problems
 
 
+def sampling_problems(scene: Scene, dv: Derived | None = None, min_samples: int = MIN_WINDOW_SAMPLES) -> list[str]:
+    """What `run` and `render` refuse of the scene's sampling before anything runs, one line
+    each (check_sampling on the deck's own time step and schedule): a run shorter than one time
+    step, an averaging window of fewer than ``min_samples`` samples. Empty if the scene has
+    deck_problems (those come first)."""
+    dv = dv or derive(scene)
+    if deck_problems(scene, dv):
+        return []
+    ts = choose_timestep(scene, dv)
+    if scene.shear.oscillatory:
+        ts = oscillatory_timestep(scene, ts)
+    if scene.stages:
+        ts = staged_timestep(scene, ts)
+    try:
+        total_steps, sample_every, _ = _schedule(scene, ts.dt_s)
+        check_sampling(scene, ts.dt_s, total_steps, sample_every, min_samples)
+    except DeckError as exc:
+        return [str(exc)]
+    return []
+
+
 # More steps than this are refused: ~3 years at 1e5 steps/s (and past 2^63, not even countable).
 MAX_TOTAL_STEPS = 1e13
 

@@ -39,7 +39,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from mrlammps import __version__
-from mrlammps.deck.build import build_deck, quotable_path
+from mrlammps.deck.build import build_deck, deck_problems, quotable_path, sampling_problems
 from mrlammps.deck.cost import estimate_cost
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.environment import package_source
@@ -342,6 +342,11 @@ def run_sweep(
             problem = rank_count_problem(scene_from_dict(spec.scene_data), ranks, cores)
             if problem:  # above the cores: the same for every run; a rank's share of the box: this run's
                 raise MatrixError(problem if cores is not None and ranks > cores else f"{problem} [{spec.label}]")
+    for spec in specs:  # what `run` refuses before LAMMPS starts is bad input here too, before anything is written
+        scene = scene_from_dict(spec.scene_data)
+        problems = deck_problems(scene) or sampling_problems(scene)
+        if problems:
+            raise MatrixError(f"[{spec.label}] {problems[0]}")
     sweep_dir = Path(sweep_dir)
     try:  # every run's deck names runs/<key>/ inside double quotes
         quotable_path(sweep_dir / RUNS, "the sweep directory")
