@@ -320,6 +320,23 @@ def check_continued_window(scene: Scene, earlier_rows: list[dict], resume_time_s
             "or a longer --time")
 
 
+def check_not_a_sweeps_run_changed(run_dir: Path, scene: Scene, time_s: float, average_from_s: float | None) -> None:
+    """A run inside a sweep (runs/<key>/ beside sweep.json) is continued only to its planned end
+    and window, as the sweep itself continues an interrupted run: its key hashes the planned
+    scene, so a longer run there would be reused as the planned one (CheckpointError)."""
+    sweep = run_dir.resolve().parent.parent
+    if run_dir.resolve().parent.name != "runs" or not (sweep / "sweep.json").exists():
+        return
+    longer = abs(time_s - scene.run.time_s) > 1e-9 * scene.run.time_s
+    moved = average_from_s is not None and abs(average_from_s - scene.average_from) > 1e-9 * scene.run.time_s
+    if longer or moved:
+        raise CheckpointError(
+            f"{run_dir} is a run of the sweep {sweep}, planned for {scene.run.time_s * 1e3:g} ms: continued to "
+            "another time or window it would no longer be the run its key names. Change run.time_s (or "
+            "run.average_from_s) in the sweep's matrix and run the sweep, or copy the run directory out of the "
+            "sweep and continue the copy")
+
+
 def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | None = None,
                  progress: bool = False, threads: int = 1, stop: StopRequest | None = None) -> RunResult:
     """Extend the run in ``run_dir`` from its last checkpoint to ``time_s`` seconds of
@@ -333,6 +350,7 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
         previous = RunRecord.load(run_dir).summary if RunRecord.exists(run_dir) else {}
         scene = RunRecord(run_dir, {}).scene
         check_continuable(run_dir, scene, checkpoint, time_s)
+        check_not_a_sweeps_run_changed(run_dir, scene, time_s, average_from_s)
         # the route that ran: the package plugin, or plain LAMMPS (no plugin state in the checkpoint)
         plugin_path, plugin_note = _plugin(checkpoint.plugin_sources_sha256 is not None)
         new_scene = continued_scene(scene, checkpoint, time_s, average_from_s, plugin_path)

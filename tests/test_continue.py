@@ -179,6 +179,25 @@ def test_a_resumed_sweep_continues_its_interrupted_runs_instead_of_starting_them
     assert_same_series(whole.timeseries, pd.read_parquet(tmp_path / "key" / "timeseries.parquet"))
 
 
+def test_a_sweeps_run_is_not_extended_behind_its_back(tmp_path, capsys):
+    """`continue` of a run inside a sweep's runs/ to a new time changed the run under its key
+    (the key hashes the planned scene): the table showed the new time, and the next sweep reused
+    the longer run as the planned one. It is refused, saying how to extend a sweep; continued
+    to its own planned end (what the sweep does with an interrupted run) it goes on."""
+    sweep = tmp_path / "sweep"
+    run = sweep / "runs" / "0123456789abcdef"
+    (sweep / "runs").mkdir(parents=True)
+    (sweep / "sweep.json").write_text("{}")
+    planned = scene([], INTERVALS, 0)
+    run_scene(planned, run, stop=StopRequest(requested=True))  # interrupted at its first chunk
+    end_ms = planned.run.time_s * 1e3
+    assert main(["continue", str(run), "--time", f"{2 * end_ms!r}ms", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and "sweep" in err and "matrix" in err, err
+    assert main(["continue", str(run), "--time", f"{end_ms!r}ms", "--quiet"]) == 0
+    assert json.loads((run / "summary.json").read_text())["status"] == "completed"
+
+
 def test_an_oscillatory_run_continues_by_whole_periods(tmp_path, capsys):
     osc = ['shear.mode="oscillatory"', "shear.strain_amplitude=0.2", "shear.frequency_Hz=200", "run.dump_frames=0"]
     base = [b for b in BASE if not b.startswith("run.sample_every_steps")]
