@@ -536,3 +536,22 @@ def test_results_tell_a_running_run_and_a_killed_one_from_a_pending_one(tmp_path
         holder.kill()
         holder.wait()
     assert collect(out).set_index("key").loc[keys[0], "status"] == "interrupted"  # its process is gone
+
+
+def test_compare_refuses_a_figure_format_it_cannot_write_and_a_truncated_time_series(tmp_path, capsys, dumped_run):
+    """`compare -o x.txt` printed its whole table, then a traceback (exit 1); a time series cut
+    mid-row was read without a word, its last row half empty. Both: one line, exit 2, first."""
+    import shutil
+
+    assert main(["compare", str(dumped_run), str(dumped_run), "-o", str(tmp_path / "x.txt")]) == 2
+    captured = capsys.readouterr()
+    err = one_error_line(captured.err)
+    assert ".txt" in err and ".png" in err and "steady-state" not in captured.out, err
+    broken = tmp_path / "broken"
+    shutil.copytree(dumped_run, broken)
+    (broken / "timeseries.parquet").unlink()
+    text = (broken / "timeseries.csv").read_text()
+    (broken / "timeseries.csv").write_text(text[: len(text) - len(text.splitlines()[-1]) // 2 - 1])
+    assert main(["compare", str(dumped_run), str(broken), "-o", str(tmp_path / "c.png")]) == 2
+    err = one_error_line(capsys.readouterr().err)
+    assert "timeseries.csv" in err and "truncated" in err, err

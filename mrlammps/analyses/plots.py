@@ -189,6 +189,18 @@ def subplots(*args, figsize=None, dpi=None, layout=None, **kwargs):
     return fig, fig.subplots(*args, **kwargs)
 
 
+def figure_format_problem(out: str | Path) -> str | None:
+    """Why matplotlib cannot write a figure to ``out`` (its suffix names no format it writes),
+    or None: checked before any work, so that a wrong -o never ends a command in a traceback."""
+    formats = Figure().canvas.get_supported_filetypes()
+    suffix = Path(out).suffix.lower().lstrip(".")
+    if suffix in formats:
+        return None
+    shown = ", ".join(f".{f}" for f in ("png", "pdf", "svg", "jpg") if f in formats)
+    return (f"-o {out}: a figure is written as {shown} (or another format matplotlib writes: "
+            f"{', '.join(sorted(formats))}); '{Path(out).suffix or 'no suffix'}' is none of them")
+
+
 def save_figure(fig, out_png: str | Path, caption_lines: int = 0) -> Path:
     """Lay out ``fig`` (room for ``caption_lines`` of caption under the axes) and write it."""
     # leave room under the axes for a caption of this many lines (fig.text at the bottom)

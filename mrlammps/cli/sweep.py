@@ -9,6 +9,7 @@ import pandas as pd
 
 from mrlammps.analyses.plots import (
     differing_fields,
+    figure_format_problem,
     fixed_conditions,
     label_rows,
     plot_rdfs,
@@ -137,6 +138,9 @@ def cmd_compare(args) -> int:
 
 
 def _compare(args) -> int:
+    problem = figure_format_problem(args.output or "compare.png")
+    if problem:
+        raise UsageError(problem)
     runs = [Path(r) for r in args.runs]
     summaries = [run_summary(r) for r in runs]
     readable_timeseries(runs)

@@ -11,6 +11,7 @@ import pandas as pd
 from scipy.spatial import cKDTree
 
 from mrlammps.analyses.dumps import iter_frames
+from mrlammps.record.files import TIMESERIES_CSV
 from mrlammps.record.run_record import (
     RunRecord,
     read_structure_summary,
@@ -226,7 +227,10 @@ def readable_timeseries(run_dirs: list[str | Path]) -> None:
     """CompareError (one line, naming the file) unless every run's time series can be read."""
     for d in run_dirs:
         try:
-            read_timeseries(d)
+            ts = read_timeseries(d)
+            # a row cut short (the file truncated): empty where every row before it has a value
+            if len(ts) > 1 and (ts.iloc[-1].isna() & ts.iloc[:-1].notna().all()).any():
+                raise ValueError(f"{Path(d) / TIMESERIES_CSV}: its last row is cut short (the file was truncated)")
         except (OSError, ValueError) as exc:
             text = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
             raise CompareError(f"{d}: its time series cannot be read ({text}): the run's files are damaged; "
