@@ -387,6 +387,14 @@ def continue_run(run_dir: str | Path, *, time_s: float, average_from_s: float | 
                                          "wall_s": previous.get("provenance", {}).get("wall_s"),
                                          "status": previous.get("status")}]
         summary["continued"] = [*first, part]
+        # the run's wall time is all of its parts' (the last part's beside it), its rate over them
+        walls = [w for w in (p.get("wall_s") for p in summary["continued"]) if isinstance(w, (int, float))]
+        prov = summary.setdefault("provenance", {})
+        if walls and isinstance(prov.get("wall_s"), (int, float)):
+            prov["wall_s_last_part"] = prov["wall_s"]
+            prov["wall_s"] = float(sum(walls))
+            if isinstance(prov.get("steps"), (int, float)) and prov["wall_s"] > 0:
+                prov["steps_per_s"] = prov["steps"] / prov["wall_s"]
         with contextlib.suppress(OSError, ValueError):
             _update_checkpoint_segments(run_dir, summary["continued"])
         _write_record(RunRecord(run_dir, summary), frame)

@@ -133,6 +133,12 @@ def test_the_command_continues_and_refuses_what_it_cannot_continue(tmp_path, cap
     summary = json.loads((run / "summary.json").read_text())
     assert summary["status"] == "completed" and len(summary["continued"]) == 2
     assert len(pd.read_parquet(run / "timeseries.parquet")) == 2 * INTERVALS + 1
+    # the run's wall time is that of all its parts (it was the last part's: a continued run
+    # looked twice as cheap in the results table and the cost calibration)
+    parts = [part["wall_s"] for part in summary["continued"]]
+    assert summary["provenance"]["wall_s"] == pytest.approx(sum(parts))
+    assert summary["provenance"]["wall_s_last_part"] == pytest.approx(parts[-1])
+    assert summary["provenance"]["steps_per_s"] == pytest.approx(summary["provenance"]["steps"] / sum(parts))
     # a checkpoint of another plugin build or physics version: its restart data are not this one's
     point = json.loads((run / "checkpoint.json").read_text())
     (run / "checkpoint.json").write_text(json.dumps({**point, "plugin_sources_sha256": "0" * 64}))
