@@ -347,3 +347,29 @@ def test_a_merged_manifest_from_before_per_run_conditions_labels_runs_by_their_m
     assert pd.isna(table.loc["k2", "kinetics.normal_force_cap"]) and table.loc["k2", "run.time_s"] == 0.05
     assert pd.isna(table.loc["k3", "run.time_s"])  # 0.05 or 0.1: two matching matrices disagree
     assert set(table["status"]) == {"pending"}
+
+
+def test_a_run_and_a_sweep_never_share_a_directory(tmp_path, capsys):
+    """`run -o` into a sweep's directory wrote a run beside sweep.json (analyze then saw a sweep
+    of the same runs and ignored it), and `sweep -o` into a run's directory made a sweep around
+    it: one directory, two kinds. Each is refused, one line, exit 2, nothing written."""
+    m = write_matrix(tmp_path / "m.toml", mus="[0.5]")
+    sweep = tmp_path / "sweep"
+    assert main(["sweep", str(m), "-o", str(sweep), "-j", "1"]) == 0
+    capsys.readouterr()
+    before = sorted(p.name for p in sweep.iterdir())
+    tiny = ["--set", "system.n_particles=50", "--set", "system.volume_fraction=0.05", "--set", "dipole.cutoff_d=3.0",
+            "--set", "run.time_s=0.0005"]
+    for flag in ([], ["--overwrite"]):
+        assert main(["run", "-o", str(sweep), "--quiet", *tiny, *flag]) == 2
+        err = capsys.readouterr().err
+        assert "sweep" in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in sweep.iterdir()) == before
+    run = tmp_path / "run"
+    assert main(["run", "-o", str(run), "--quiet", *tiny]) == 0
+    before = sorted(p.name for p in run.iterdir())
+    for extra in ([], ["--dry-run"]):
+        assert main(["sweep", str(m), "-o", str(run), "-j", "1", *extra]) == 2
+        err = capsys.readouterr().err
+        assert "holds a run" in err and len(err.strip().splitlines()) == 1, err
+    assert sorted(p.name for p in run.iterdir()) == before

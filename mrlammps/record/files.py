@@ -28,6 +28,7 @@ STAGES_PLOT_FILE = "stages.png"  # a staged run's stress against time, by stage 
 SNAPSHOT_PREFIX = "snapshot_"  # snapshot_<step>.png, a snapshot's default name (analyses.snapshots)
 CHECKPOINT_FILE = "checkpoint.json"  # the engine's state at the last checkpoint (record.checkpoint)
 RESTART_FILES = ("checkpoint.a.restart", "checkpoint.b.restart")  # LAMMPS restart files, alternating
+SWEEP_MANIFEST = "sweep.json"  # a sweep directory's manifest (studies.manifest)
 FILE_LIST = ".mrlammps-files.json"  # the names the package wrote into a run directory (record.rundir)
 
 

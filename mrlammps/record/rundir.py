@@ -16,6 +16,7 @@ from mrlammps.record.files import (
     DECK_FILE,
     DUMP_FILE,
     FILE_LIST,
+    SWEEP_MANIFEST,
     LISSAJOUS_FILE,
     LOG_FILE,
     PLUGIN_COPY,
@@ -189,6 +190,9 @@ def clear_run_dir(run_dir: str | Path, overwrite: bool) -> None:
     run_dir = Path(run_dir)
     if not run_dir.is_dir():
         return
+    if (run_dir / SWEEP_MANIFEST).exists():  # a sweep's directory holds its runs under runs/, never one beside
+        raise RunDirectoryError(f"{run_dir} holds a sweep ({SWEEP_MANIFEST}): a run goes in a directory of its own; "
+                                "use another output directory")
     listed = written_files(run_dir)
     if holds_run(run_dir) and not overwrite:
         raise RunDirectoryError(f"{run_dir} already holds a run; use --overwrite (overwrite=True) "

@@ -10,11 +10,12 @@ from typing import Any
 
 import tomllib
 
-from mrlammps.record.files import SCENE_FILE, atomic_write_text
+from mrlammps.record.files import SCENE_FILE, SWEEP_MANIFEST, atomic_write_text
+from mrlammps.record.rundir import holds_run
 from mrlammps.scene.tomlio import dotted_fields
 from mrlammps.studies.matrix import Matrix, MatrixError, RunSpec, matrix_definition
 
-MANIFEST = "sweep.json"
+MANIFEST = SWEEP_MANIFEST
 
 
 RUNS = "runs"
@@ -31,6 +32,9 @@ def manifest_for(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec], merge: b
     directory holds one matrix: another one is refused (MatrixError) unless ``merge``, which
     keeps the earlier runs and adds the new."""
     path = sweep_dir / MANIFEST
+    if not path.exists() and holds_run(sweep_dir):  # a run's directory: its files are its record
+        raise MatrixError(f"{sweep_dir} holds a run (not a sweep): a sweep goes in a directory of its own; "
+                          "use another -o")
     old = read_manifest(sweep_dir) if path.exists() else None
     def value(dotted: str, data: dict[str, Any] = matrix.base) -> Any:
         # from the resolved base (or a run's resolved scene), so a quick study records its own N, time

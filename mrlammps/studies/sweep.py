@@ -65,6 +65,7 @@ from mrlammps.record.rundir import RUN_LOCK, clear_run_dir, holds_run, run_dir_l
 from mrlammps.scene.load import SceneError, scene_from_dict
 from mrlammps.simulate import continue_run, prepare, run_scene
 from mrlammps.studies.manifest import (
+    MANIFEST,
     RUNS,
     keep_matrix_file,
     manifest_for,
@@ -348,6 +349,9 @@ def run_sweep(
         if problems:
             raise MatrixError(f"[{spec.label}] {problems[0]}")
     sweep_dir = Path(sweep_dir)
+    if not (sweep_dir / MANIFEST).exists() and holds_run(sweep_dir):  # before anything is written
+        raise MatrixError(f"{sweep_dir} holds a run (not a sweep): a sweep goes in a directory of its own; "
+                          "use another -o")
     try:  # every run's deck names runs/<key>/ inside double quotes
         quotable_path(sweep_dir / RUNS, "the sweep directory")
     except DeckError as exc:
