@@ -39,7 +39,12 @@ import pandas as pd
 from tqdm import tqdm
 
 from mrlammps import __version__
-from mrlammps.deck.build import build_deck, deck_problems, quotable_path, sampling_problems
+from mrlammps.deck.build import (
+    build_deck,
+    deck_problems,
+    quotable_path,
+    sampling_problems,
+)
 from mrlammps.deck.cost import estimate_cost
 from mrlammps.deck.errors import DeckError
 from mrlammps.engine.environment import package_source
