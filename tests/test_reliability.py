@@ -555,3 +555,23 @@ def test_compare_refuses_a_figure_format_it_cannot_write_and_a_truncated_time_se
     assert main(["compare", str(dumped_run), str(broken), "-o", str(tmp_path / "c.png")]) == 2
     err = one_error_line(capsys.readouterr().err)
     assert "timeseries.csv" in err and "truncated" in err, err
+
+
+@pytest.mark.parametrize("law, lower", [("saturated", "material.saturation_magnetization_A_per_m"),
+                                        ("langevin", "field.H_kA_per_m")])
+def test_the_advice_to_weaken_the_forces_names_what_sets_them(law, lower):
+    """'Contacts too soft: ... or lower the field' under the saturated law, where the moments do
+    not depend on the field: lowering it changes nothing. The advice names the saturation
+    magnetization there, the field where the law follows it."""
+    from types import SimpleNamespace
+
+    from mrlammps.engine.health import contact_advice
+    from mrlammps.engine.summary import _overlap_warning as overlap_notes
+
+    scene = load_scene(None, [f'field.magnetization="{law}"'])
+    advice = contact_advice(SimpleNamespace(scene=scene))
+    assert lower in advice, advice
+    if law == "saturated":
+        assert "lower field" not in advice and "lower the field" not in advice, advice
+    notes = overlap_notes(scene, pd.DataFrame({"max_overlap_d": [0.5]}))
+    assert notes and lower in notes[0], notes

@@ -46,10 +46,19 @@ def step_advice(deck: Deck, dt_s: float) -> str:
             f"e.g. run.timestep_s = {min(dt_s, ts.bound_s) / 2:.3g}")
 
 
+def weaker_forces_advice(scene) -> str:
+    """What lowers the magnetic forces of ``scene``: the field where the magnetization law
+    follows it, the saturation magnetization under the saturated law (moments Ms V_p at any field)."""
+    if scene.field.magnetization == "saturated":
+        return (f"lower material.saturation_magnetization_A_per_m (now {scene.material.saturation_magnetization_A_per_m:.3g}; "
+                "the saturated moments do not follow the field)")
+    return f"lower field.H_kA_per_m (now {scene.field.H_kA_per_m:g})"
+
+
 def contact_advice(deck: Deck) -> str:
     m = deck.scene.material
     return (f"raise material.youngs_modulus_Pa (now {m.youngs_modulus_Pa:.3g} Pa) or material.asperity_height_d "
-            f"(now {m.asperity_height_d:g}), or lower the field")
+            f"(now {m.asperity_height_d:g}), or {weaker_forces_advice(deck.scene)}")
 
 
 def check_health(lmp, row: dict[str, float], deck: Deck, n: int, sampler: Sampler | None = None) -> None:

@@ -14,6 +14,7 @@ from mrlammps.deck.build import Deck
 from mrlammps.deck.physics.contacts import Contacts
 from mrlammps.deck.physics.dipoles import Dipoles
 from mrlammps.deck.physics.vdw import VanDerWaals
+from mrlammps.engine.health import weaker_forces_advice
 from mrlammps.engine.environment import describe_environment, package_source
 from mrlammps.engine.plugin.build import plugin_provenance
 from mrlammps.engine.run import RunOutcome
@@ -199,7 +200,7 @@ def _overlap_warning(scene: Scene, frame: pd.DataFrame) -> list[str]:
     return [f"WARNING: contacts reached an overlap of {deepest:.3g} d, {deepest / h:.3g} x the asperity height "
             f"material.asperity_height_d = {h:g}: the Hertz asperity law no longer describes them (the spheres' "
             f"cores interpenetrate); raise material.youngs_modulus_Pa (now {scene.material.youngs_modulus_Pa:.3g} Pa) "
-            "or material.asperity_height_d, or lower the field"]
+            f"or material.asperity_height_d, or {weaker_forces_advice(scene)}"]
 
 
 def _stall_note(frame: pd.DataFrame) -> list[str]:
