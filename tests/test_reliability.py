@@ -217,6 +217,7 @@ def test_another_matrix_into_a_sweep_dir_is_refused_or_merged(tmp_path, capsys):
     out = tmp_path / "s"
     m1 = matrix_file(tmp_path / "m1.toml", '"friction.mu" = [0.2, 0.5]', name="one")
     m2 = matrix_file(tmp_path / "m2.toml", '"field.H_kA_per_m" = [10, 20]', name="two")
+    m2.write_text(m2.read_text().replace("[axes]", '"field.magnetization" = "langevin"\n[axes]'))  # H counts
     assert main(["sweep", str(m1), "-o", str(out), "--quiet"]) == 0
     manifest = (out / "sweep.json").read_text()
     capsys.readouterr()

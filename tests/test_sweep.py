@@ -34,7 +34,10 @@ name = "tiny"
 
 
 def write_matrix(path: Path, mus="[0.2, 1.0]", extra="", time_s=0.0005) -> Path:
-    path.write_text(TINY.format(mus=mus, extra=extra, time_s=time_s))
+    text = TINY.format(mus=mus, extra=extra, time_s=time_s)
+    if '"field.H_kA_per_m" = [' in extra and "magnetization" not in extra:  # a field axis needs a law that follows it
+        text = text.replace("[axes]", '"field.magnetization" = "langevin"\n[axes]')
+    path.write_text(text)
     return path
 
 
@@ -373,3 +376,20 @@ def test_a_run_and_a_sweep_never_share_a_directory(tmp_path, capsys):
         err = capsys.readouterr().err
         assert "holds a run" in err and len(err.strip().splitlines()) == 1, err
     assert sorted(p.name for p in run.iterdir()) == before
+
+
+def test_a_field_axis_that_changes_nothing_is_refused(tmp_path, capsys):
+    """Under the saturated law (moments Ms V_p at any field) without mutual induction, a field
+    axis gives runs identical to the bit: the user guide's own example matrix was such a sweep,
+    with no word. It is refused before anything runs, saying what makes the field count."""
+    m = write_matrix(tmp_path / "m.toml", mus="[0.5]", extra='"field.H_kA_per_m" = [34, 171]')
+    m.write_text(m.read_text().replace('"field.magnetization" = "langevin"\n', ""))  # the default: saturated
+    out = tmp_path / "s"
+    assert main(["sweep", str(m), "-o", str(out), "-j", "1", "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert "field.H_kA_per_m" in err and "saturated" in err and "frohlich-kennelly" in err, err
+    assert len(err.strip().splitlines()) == 1 and not out.exists()
+    law = m.read_text().replace("[axes]", '"field.magnetization" = "frohlich-kennelly"\n'
+                                           '"field.initial_susceptibility" = 10.5\n[axes]')
+    m.write_text(law)
+    assert main(["sweep", str(m), "-o", str(out), "-j", "1", "--dry-run"]) == 0
