@@ -233,9 +233,22 @@ def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average
     if average_from_s is not None:
         data["run"]["average_from_s"] = average_from_s
     new = scene_from_dict(data, "the continued scene")
-    if build_deck(new, plugin_path).sample_every != checkpoint.sample_every:
+    deck = build_deck(new, plugin_path)
+    if deck.sample_every != checkpoint.sample_every:
         data["run"]["sample_every_steps"] = checkpoint.sample_every
         new = scene_from_dict(data, "the continued scene")
+        deck = build_deck(new, plugin_path)
+    cadence = checkpoint.sample_every * checkpoint.dump_every_samples
+    if cadence and deck.dump_every != cadence:  # the frame count whose cadence is the one that ran
+        guess = max(1, round(deck.total_steps / cadence))
+        for frames in sorted(range(max(1, guess - 2), guess + 3), key=lambda k: abs(k - guess)):
+            data["run"]["dump_frames"] = frames
+            trial = scene_from_dict(data, "the continued scene")
+            if build_deck(trial, plugin_path).dump_every == cadence:
+                new = trial
+                break
+        else:
+            data["run"]["dump_frames"] = new.run.dump_frames
     if not new.average_from < time_s:
         raise SceneError([f"run.average_from_s = {new.average_from:g} s: the averaging window must start before "
                           f"the new end {time_s:g} s"], "the continued scene")

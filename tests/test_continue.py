@@ -84,6 +84,9 @@ def test_a_run_continued_is_the_longer_run_sample_for_sample(tmp_path, extra):
     rescene = load_scene(tmp_path / "part" / "scene.toml")
     assert rescene.run.time_s == pytest.approx(end)
     assert rescene.run.sample_every_steps == scene(extra, INTERVALS, 5).run.sample_every_steps
+    # and the dump cadence that ran: 5 frames in the first half are 10 in the whole (it kept 5,
+    # so the scene run from the start wrote frames half as often as the continued run)
+    assert rescene.run.dump_frames == 10
 
 
 def test_an_interrupted_run_continued_to_its_end_is_the_uninterrupted_run(tmp_path):
