@@ -393,3 +393,13 @@ def test_a_field_axis_that_changes_nothing_is_refused(tmp_path, capsys):
                                            '"field.initial_susceptibility" = 10.5\n[axes]')
     m.write_text(law)
     assert main(["sweep", str(m), "-o", str(out), "-j", "1", "--dry-run"]) == 0
+
+
+@pytest.mark.parametrize("jobs", ["0", "-1"])
+def test_a_job_count_below_one_is_refused(tmp_path, capsys, jobs):
+    """`-j 0` and `-j -1` were accepted (and then ran on the default count)."""
+    m = write_matrix(tmp_path / "m.toml", mus="[0.5]")
+    assert main(["sweep", str(m), "-o", str(tmp_path / "s"), "-j", jobs, "--dry-run"]) == 2
+    err = capsys.readouterr().err
+    assert f"--jobs {jobs}" in err and "at least 1" in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "s").exists()

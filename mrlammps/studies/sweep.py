@@ -341,6 +341,8 @@ def run_sweep(
     writes the table and raises SweepInterrupted; a resumed sweep redoes them."""
     matrix = matrix_path if isinstance(matrix_path, Matrix) else load_matrix(matrix_path)
     specs = expand(matrix)
+    if jobs is not None and jobs < 1:
+        raise MatrixError(f"--jobs {jobs}: must be at least 1 (simulations at a time)")
     if ranks is not None and ranks < 1:
         raise MatrixError(f"--ranks {ranks}: must be at least 1")
     if threads is not None and threads < 1:
