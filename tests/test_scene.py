@@ -126,6 +126,22 @@ def test_validate_refuses_what_run_refuses_for_its_sampling(tmp_path, capsys, se
     assert says in err and "Traceback" not in err, err
 
 
+@pytest.mark.parametrize("setting, says", [
+    ("system.n_particles=60.0", "allowed range"),
+    ("system.n_particles=1e20", "allowed range"),
+    ('name="a b"', "letters, digits"),
+    ("friction=1", "a section"),
+])
+def test_type_errors_name_what_is_allowed(capsys, setting, says):
+    """A wrong type said only pydantic's words ("Input should be a valid integer"), a bad name
+    the raw regex, a section given a value "a valid dictionary or instance of Friction": each
+    line now says what the field accepts."""
+    assert main(["validate", "--set", setting]) == 2
+    err = capsys.readouterr().err
+    assert says in err and "^[" not in err and "instance of" not in err, err
+    assert len(err.strip().splitlines()) == 1, err
+
+
 def test_console_script_reports_toml_syntax_errors(tmp_path):
     bad = tmp_path / "broken.toml"
     bad.write_text("[friction\nmu = 1\n")

@@ -125,6 +125,18 @@ def _format_errors(exc: ValidationError) -> list[str]:
             continue
         if err["type"] in _TYPE_ERRORS and isinstance(err.get("input"), (str, bool)) and err["type"] != "string_type":
             msg += " (TOML types: numbers and true/false are written without quotes)"
+        if err["type"] in ("int_from_float", "int_type", "int_parsing", "float_type", "float_parsing"):
+            span = allowed_range(tuple(err["loc"]))
+            kind = "a whole number" if err["type"].startswith("int") else "a number"
+            msg = msg.replace("Input should be a valid integer", f"must be {kind}").replace(
+                "Input should be a valid number", f"must be {kind}")
+            if span:
+                msg += f"; allowed range {span}"
+        if err["type"] == "string_pattern_mismatch" and tuple(err["loc"]) == ("name",):
+            msg = "must be 1-64 letters, digits or _ . + - (not starting with a dot): it names files"
+        if err["type"] in ("model_type", "dict_type") and len(err["loc"]) == 1:
+            msg = (f"{loc} is a section ([{loc}] with its keys, or {loc}.KEY = value with --set), "
+                   "not a single value")
         if err["type"] == "extra_forbidden":
             lines.append(f"{loc}: unknown key (check the spelling; README lists every field)")
             continue
