@@ -142,6 +142,19 @@ def test_type_errors_name_what_is_allowed(capsys, setting, says):
     assert len(err.strip().splitlines()) == 1, err
 
 
+def test_set_errors_name_the_override(tmp_path, capsys):
+    """A bad --set value was blamed on the scene file ("base.toml: friction.mu = -1"), and a
+    malformed one said "--set: --set ..."."""
+    scene = tmp_path / "base.toml"
+    scene.write_text('name = "b"\n')
+    assert main(["validate", str(scene), "--set", "friction.mu=-1"]) == 2
+    err = capsys.readouterr().err
+    assert "--set friction.mu = -1" in err and "allowed range" in err, err
+    assert main(["validate", "--set", "friction.mu"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("--set") == 1 and "section.key=value" in err, err
+
+
 def test_console_script_reports_toml_syntax_errors(tmp_path):
     bad = tmp_path / "broken.toml"
     bad.write_text("[friction\nmu = 1\n")

@@ -242,7 +242,7 @@ def read_scene_dict(path: str | Path) -> dict[str, Any]:
 def parse_override(text: str) -> tuple[list[str], Any]:
     """``section.key=value`` -> (["section", "key"], value); the value is read as TOML."""
     if "=" not in text:
-        raise SceneError([f"--set {text!r}: expected section.key=value"], "--set")
+        raise SceneError([f"{text!r}: expected section.key=value"], "--set")
     key, raw = text.split("=", 1)
     path = key.strip().split(".")
     if not all(p.isidentifier() for p in path):
@@ -274,4 +274,11 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
     data = resolve_scene_paths(data, Path(path).parent if path else Path.cwd())
     data = apply_overrides(data, overrides or [])
     data = resolve_scene_paths(data, Path.cwd())  # a path given with --set: relative to here
-    return scene_from_dict(data, source)
+    try:
+        return scene_from_dict(data, source)
+    except SceneError as exc:  # a problem of a field given with --set names the override, not the file
+        given = {".".join(parse_override(o)[0]) for o in overrides or []}
+        if not given:
+            raise
+        problems = [f"--set {p}" if p.split(" ", 1)[0].rstrip(":") in given else p for p in exc.problems]
+        raise SceneError(problems, source) from None
