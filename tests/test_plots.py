@@ -192,3 +192,22 @@ def test_runs_are_named_by_what_differs_between_them(tmp_path, monkeypatch, caps
     assert main(["results", str(sweep)]) == 0
     (warning,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("WARNING")]
     assert "mu = 2.5" in warning and keys[1] not in warning
+
+
+def test_plot_options_that_conflict_are_refused(tmp_path, capsys):
+    """`--average` of the x axis was dropped without a word, `--x` with `--timeseries` ignored,
+    and `--y status` ended in "could not convert string to float": each is one line, exit 2."""
+    from fake_sweep import make_sweep
+    from mrlammps.cli.main import main
+    from mrlammps.studies.table import collect
+
+    sweep = make_sweep(tmp_path / "s", {"friction.mu": [0.2, 2.5]}, timeseries=True,
+                       stress=lambda sc: 100 * (1 + sc.friction.mu))
+    key = list(collect(sweep)["key"])[0]
+    for argv, says in ((["--x", "friction.mu", "--average", "friction.mu"], "the x axis"),
+                       (["--x", "friction.mu", "--timeseries", key], "--timeseries"),
+                       (["--x", "friction.mu", "--y", "status"], "not a number")):
+        assert main(["plot", str(sweep), *argv, "-o", str(tmp_path / "p.png")]) == 2
+        err = capsys.readouterr().err
+        assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, (argv, err)
+    assert not (tmp_path / "p.png").exists()

@@ -323,6 +323,9 @@ def sweep_figure(
     done = table[table["status"] == "completed"]
     if done.empty:
         raise ValueError("no completed runs to plot")
+    if not pd.api.types.is_numeric_dtype(pd.to_numeric(done[y], errors="coerce")) or \
+            pd.to_numeric(done[y], errors="coerce").isna().all():
+        raise ValueError(f"--y {y} is not a number column of the results (e.g. tau_plate_total_Pa)")
     rule = split_runs(done, x, zipped=zipped, average=average)
     varying = rule.along + list(rule.averaged) + rule.split
     split, averaged = rule.split, rule.averaged

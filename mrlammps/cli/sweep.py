@@ -105,6 +105,11 @@ def cmd_results(args) -> int:
 
 def cmd_plot(args) -> int:
     sweep_dir = Path(args.sweep_dir)
+    if args.timeseries and (args.x or args.group or args.average):
+        raise UsageError("--timeseries draws the runs' time series: --x, --group and --average are for the "
+                         "sweep figure; give one or the other")
+    if args.average and args.x in args.average:
+        raise UsageError(f"--average {args.x} is the x axis: a field is either along x or averaged")
     if args.timeseries:
         out = Path(args.output or sweep_dir / "timeseries.png")
         dirs = [sweep_dir / RUNS / key for key in args.timeseries]
