@@ -356,3 +356,18 @@ def test_a_checkpoint_of_another_engine_is_refused(tmp_path, capsys):
     assert "another version of the engine" in err and "Traceback" not in err
     path.write_text(json.dumps({k: v for k, v in point.items() if k != "engine_fingerprint"}))
     assert main(["continue", str(tmp_path / "run"), "--time", end, "--quiet", "--threads", "1"]) == 0
+
+
+def test_a_run_that_failed_before_its_first_checkpoint_says_so(tmp_path, capsys):
+    """`continue` of a run that failed before writing a checkpoint said it "holds no checkpoint:
+    a run writes one ... from this version on", as if it were a run of an old version."""
+    run = tmp_path / "boom"
+    assert main(["run", "-o", str(run), "--quiet", "--set", "system.n_particles=50", "--set",
+                 "system.volume_fraction=0.05", "--set", "dipole.cutoff_d=3.0", "--set", "run.time_s=0.0005",
+                 "--set", "run.timestep_s=2e-5"]) == 1
+    capsys.readouterr()
+    if (run / "checkpoint.json").exists():
+        pytest.skip("this failure came after a checkpoint")
+    assert main(["continue", str(run), "--time", "1ms", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert "failed before its first checkpoint" in err and "this version" not in err, err

@@ -24,6 +24,7 @@ from typing import Any
 from mrlammps.record.files import (
     CHECKPOINT_FILE,
     RESTART_FILES,
+    SUMMARY_FILE,
     TIMESERIES_CSV,
     atomic_write_json,
 )
@@ -63,6 +64,15 @@ class Checkpoint:
     def load(cls, run_dir: str | Path) -> Checkpoint:
         path = Path(run_dir) / CHECKPOINT_FILE
         if not path.is_file():
+            summary = Path(run_dir) / SUMMARY_FILE
+            failed = False
+            try:
+                failed = json.loads(summary.read_text()).get("status") == "failed"
+            except (OSError, ValueError, AttributeError):
+                pass
+            if failed:  # it failed before its first checkpoint: there is nothing to go on from
+                raise CheckpointError(f"{run_dir}: the run failed before its first checkpoint; change the scene "
+                                      "(see its summary.json error) and run it anew")
             raise CheckpointError(f"{run_dir} holds no checkpoint ({CHECKPOINT_FILE}): a run writes one as it goes "
                                   "from this version on; run it again to continue it later")
         try:

@@ -695,7 +695,7 @@ class Scene(_Section):
             )
         if self.run.average_from_s is not None and self.run.average_from_s >= self.run.time_s:
             problems.append(
-                f"run.average_from_s = {self.run.average_from_s} must be below run.time_s = {self.run.time_s}"
+                f"run.average_from_s = {self.run.average_from_s:.12g} must be below run.time_s = {self.run.time_s:.12g}"
             )
         if self.dipole.style != "point" and self.field.multibody_correction and self.has_dipoles:
             problems.append(
