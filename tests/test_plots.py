@@ -211,3 +211,12 @@ def test_plot_options_that_conflict_are_refused(tmp_path, capsys):
         err = capsys.readouterr().err
         assert says in err and len(err.strip().splitlines()) == 1 and "Traceback" not in err, (argv, err)
     assert not (tmp_path / "p.png").exists()
+
+
+def test_a_label_never_shows_pythons_none():
+    """Run labels and captions read 'run.average_from_s = None': a field left to its rule is 'unset'."""
+    from mrlammps.analyses.plots import condition
+
+    assert condition("run.average_from_s", None) == "run.average_from_s unset"
+    assert "None" not in condition("kinetics.normal_force_cap", None)
+    assert condition("friction.mu", 2.5).endswith("2.5")

@@ -123,8 +123,11 @@ def _fmt(v: Any) -> str:
 
 
 def condition(name: str, value: Any) -> str:
-    """'H = 34 kA/m', 'law = saturated': one field and its value, short."""
+    """'H = 34 kA/m', 'law = saturated': one field and its value, short ('unset' for a field
+    the scene leaves to its default rule, never Python's None)."""
     short, _, unit = FIELDS.get(name, (name, name, ""))
+    if value is None or (isinstance(value, float) and np.isnan(value)):
+        return f"{short} unset"
     return f"{short} = {_fmt(value)}" + (f" {unit}" if unit else "")
 
 
