@@ -149,7 +149,7 @@ def test_set_errors_name_the_override(tmp_path, capsys):
     scene.write_text('name = "b"\n')
     assert main(["validate", str(scene), "--set", "friction.mu=-1"]) == 2
     err = capsys.readouterr().err
-    assert "--set friction.mu = -1" in err and "allowed range" in err, err
+    assert "--set on" in err and "friction.mu = -1" in err and "allowed range" in err, err
     assert main(["validate", "--set", "friction.mu"]) == 2
     err = capsys.readouterr().err
     assert err.count("--set") == 1 and "section.key=value" in err, err

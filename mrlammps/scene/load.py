@@ -276,9 +276,10 @@ def load_scene(path: str | Path | None = None, overrides: list[str] | None = Non
     data = resolve_scene_paths(data, Path.cwd())  # a path given with --set: relative to here
     try:
         return scene_from_dict(data, source)
-    except SceneError as exc:  # a problem of a field given with --set names the override, not the file
+    except SceneError as exc:  # a problem of a field given with --set names the override, not only the file
         given = {".".join(parse_override(o)[0]) for o in overrides or []}
-        if not given:
+        ours = [p.split(" ", 1)[0].rstrip(":") in given for p in exc.problems]
+        if not any(ours):
             raise
-        problems = [f"--set {p}" if p.split(" ", 1)[0].rstrip(":") in given else p for p in exc.problems]
-        raise SceneError(problems, source) from None
+        where = f"--set on {source}" if all(ours) else f"{source} and its --set"
+        raise SceneError(exc.problems, where) from None
