@@ -15,7 +15,7 @@ import pytest
 from mrlammps.cli.main import main
 from mrlammps.scene.load import SceneError
 from mrlammps.studies.compare import compare_dumps
-from mrlammps.studies.matrix import load_matrix
+from mrlammps.studies.matrix import MatrixError, load_matrix
 from mrlammps.studies.sweep import run_sweep
 from mrlammps.studies.table import collect
 
@@ -403,3 +403,16 @@ def test_a_job_count_below_one_is_refused(tmp_path, capsys, jobs):
     err = capsys.readouterr().err
     assert f"--jobs {jobs}" in err and "at least 1" in err and len(err.strip().splitlines()) == 1, err
     assert not (tmp_path / "s").exists()
+
+
+@pytest.mark.parametrize("text, says", [
+    ('[set]\n"friction.mu" = 1.0\n[axes]\n"friction.mu" = [0.2, 1.0]\n', r"both in \[set\] and on an axis"),
+    ('[axes]\n"friction.mu" = [0.5, 0.5]\n', "twice"),
+])
+def test_a_matrix_that_says_a_field_twice_is_refused(tmp_path, text, says):
+    """A field both in [set] and on an axis (the axis silently won) and an axis listing a value
+    twice (one run, counted once) were accepted without a word."""
+    m = tmp_path / "m.toml"
+    m.write_text('name = "m"\n' + text)
+    with pytest.raises(MatrixError, match=says):
+        load_matrix(m)

@@ -88,6 +88,14 @@ def load_matrix(path: str | Path) -> Matrix:
     dup = {f for f in fields if fields.count(f) > 1}
     if dup:
         raise MatrixError(f"{path}: fields on more than one axis: {sorted(dup)}")
+    both = sorted(set(data.get("set") or {}) & set(fields))
+    if both:  # the axis would win without a word
+        raise MatrixError(f"{path}: {both[0]} is both in [set] and on an axis: give it in one place")
+    for fname, values in axes.items():
+        shown = [json.dumps(v, sort_keys=True, default=str) for v in values]
+        twice = next((v for v, t in zip(values, shown) if shown.count(t) > 1), None)
+        if twice is not None:  # the same run, once: a count of runs or seeds that says otherwise
+            raise MatrixError(f"{path}: axes.{fname!r} lists {twice!r} twice: list each value once")
     name = str(data.get("name", path.stem))
     return Matrix(name=name, base=base, axes=axes, zips=zips, fixed=list(data.get("set") or {}))
 
