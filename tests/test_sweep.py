@@ -406,12 +406,12 @@ def test_a_job_count_below_one_is_refused(tmp_path, capsys, jobs):
 
 
 @pytest.mark.parametrize("text, says", [
-    ('[set]\n"friction.mu" = 1.0\n[axes]\n"friction.mu" = [0.2, 1.0]\n', r"both in \[set\] and on an axis"),
     ('[axes]\n"friction.mu" = [0.5, 0.5]\n', "twice"),
 ])
 def test_a_matrix_that_says_a_field_twice_is_refused(tmp_path, text, says):
-    """A field both in [set] and on an axis (the axis silently won) and an axis listing a value
-    twice (one run, counted once) were accepted without a word."""
+    """An axis listing a value twice (one run, counted once) was accepted without a word. (A
+    field in [set] and on an axis is allowed: the axis wins, as documented, and quick studies
+    rely on it.)"""
     m = tmp_path / "m.toml"
     m.write_text('name = "m"\n' + text)
     with pytest.raises(MatrixError, match=says):

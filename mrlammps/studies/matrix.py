@@ -88,9 +88,6 @@ def load_matrix(path: str | Path) -> Matrix:
     dup = {f for f in fields if fields.count(f) > 1}
     if dup:
         raise MatrixError(f"{path}: fields on more than one axis: {sorted(dup)}")
-    both = sorted(set(data.get("set") or {}) & set(fields))
-    if both:  # the axis would win without a word
-        raise MatrixError(f"{path}: {both[0]} is both in [set] and on an axis: give it in one place")
     for fname, values in axes.items():
         shown = [json.dumps(v, sort_keys=True, default=str) for v in values]
         twice = next((v for v, t in zip(values, shown) if shown.count(t) > 1), None)
