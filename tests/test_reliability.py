@@ -576,3 +576,46 @@ def test_the_advice_to_weaken_the_forces_names_what_sets_them(law, lower):
         assert "lower field" not in advice and "lower the field" not in advice, advice
     notes = overlap_notes(scene, pd.DataFrame({"max_overlap_d": [0.5]}))
     assert notes and lower in notes[0], notes
+
+
+# review9 leftovers --------------------------------------------------------------------------
+
+SMALL_BOX = ["system.n_particles=60", "system.volume_fraction=0.1", "dipole.cutoff_d=3.0", "run.time_s=0.0005",
+             "run.dump_frames=2"]  # a 6.8 d box: half its width (3.4 d) is short of g(r)'s 4 d
+
+
+def test_a_box_too_small_for_g_r_says_so_in_the_summary_the_figure_and_compare(tmp_path, capsys):
+    """g(r) is skipped where its 4 d range exceeds half the box: structure.png had an empty
+    g(r) panel (and matplotlib's 'No artists' warning), and compare ended in an IndexError."""
+    import warnings
+
+    runs = [tmp_path / "a", tmp_path / "b"]
+    for k, run in enumerate(runs):
+        assert main(["run", "-o", str(run), "--quiet", *sets(*SMALL_BOX, f"friction.mu={0.5 + k}")]) == 0
+    capsys.readouterr()
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        assert main(["analyze", str(runs[0])]) == 0
+    assert not [w for w in caught if "artists" in str(w.message)], [str(w.message) for w in caught]
+    out = capsys.readouterr().out
+    assert "g(r)" in out and "half the box" in out and "3.4" in out
+    summary = json.loads((runs[0] / "structure_summary.json").read_text())
+    assert "half the box" in summary["g_r_note"] and list(summary["g_r"]) == ["r_d"]
+    assert main(["analyze", str(runs[1])]) == 0
+    capsys.readouterr()
+    assert main(["compare", *map(str, runs), "-o", str(tmp_path / "c.png")]) == 0
+    out = capsys.readouterr().out
+    assert "no g(r) figure" in out and "half the box" in out
+    assert not (tmp_path / "c_gr.png").exists()
+
+
+def test_compare_with_a_failed_reference_run_names_it_instead_of_an_empty_table(tmp_path, capsys, dumped_run):
+    """A reference run that failed before its averaging window has no steady-state values:
+    compare printed pandas' 'Empty DataFrame / Columns: []'."""
+    bad = tmp_path / "boom"
+    assert main(["run", "-o", str(bad), "--quiet", *sets(*TINY, "run.dump_frames=2", "run.timestep_s=2e-5")]) == 1
+    capsys.readouterr()
+    assert main(["compare", str(bad), str(dumped_run), "-o", str(tmp_path / "c.png")]) == 0
+    out = capsys.readouterr().out
+    assert "Empty DataFrame" not in out and "Columns: []" not in out
+    assert "no steady-state values" in out and "run_0" in out

@@ -456,15 +456,26 @@ def plot_stages(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -
     return save_figure(fig, out_png, caption_lines=1)
 
 
-def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path, labels: list[str] | None = None) -> Path:
-    """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run."""
-    fig, ax = subplots(figsize=(6, 4.2))
+def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path,
+              labels: list[str] | None = None) -> tuple[Path | None, list[str]]:
+    """Overlaid g(r) at the last time stored by `mrlammps analyze` in each run: (the figure,
+    or None when no run has a g(r), and a note per run left out, saying why)."""
     labels = labels or run_labels(run_dirs)
+    curves, notes = [], []
     for k, run_dir in enumerate(run_dirs):
-        g = read_structure_summary(run_dir)["g_r"]
-        last = [key for key in g if key != "r_d"][-1]
-        ax.plot(g["r_d"], g[last], lw=1, label=f"{labels[k]} ({last})")
+        summary = read_structure_summary(run_dir)
+        g = summary["g_r"]
+        times = [key for key in g if key != "r_d"]
+        if not times:  # the box was too small for its range (the summary says so)
+            notes.append(f"{labels[k]}: {summary.get('g_r_note', 'no g(r) in its structure summary')}")
+            continue
+        curves.append((g["r_d"], g[times[-1]], f"{labels[k]} ({times[-1]})"))
+    if not curves:
+        return None, notes
+    fig, ax = subplots(figsize=(6, 4.2))
+    for r, g, label in curves:
+        ax.plot(r, g, lw=1, label=label)
     ax.set_xlabel("r / d")
     ax.set_ylabel("g(r)")
     ax.legend(fontsize=8)
-    return save_figure(fig, out_png)
+    return save_figure(fig, out_png), notes

@@ -66,6 +66,7 @@ the cluster leans toward +x, the flow direction); tilt_deg = arccos(e1_z) is the
 from __future__ import annotations
 
 import math
+import textwrap
 import warnings
 from pathlib import Path
 
@@ -679,6 +680,7 @@ class StructureAnalysis(AnalysisBase):
         if self.energy_cutoff is None:
             self.energy_cutoff = float(self._scene.dipole.cutoff_d)
         self._energy_cut_clamped = None  # the shortest cut-off a tilted frame's width allowed
+        self._g_skipped: list[float] = []  # half-widths of the g(r) frames r_max did not fit
         self._contributions = record.contributions
         self._units = record.units
         self._time_of = step_times_s(self.run_dir)
@@ -735,9 +737,21 @@ class StructureAnalysis(AnalysisBase):
         cl = fc["clusters"]
         self._sizes.append(cl["size"])
         self._dips.append((cl["dip_deg"][cl["size"] > 1], cl["size"][cl["size"] > 1]))
-        if keep_g and self.r_max <= max_rdf_range(dims) + 1e-9:
+        if keep_g and fits:
             g = rdf_counts(dr, self.edges)[0] / rdf_norm(len(pos), box_volume(dims), self.edges)
             self._g_frames[ts.frame] = (self._time_of(st), g)
+        elif keep_g:
+            self._g_skipped.append(max_rdf_range(dims))
+
+    @property
+    def g_r_note(self) -> str | None:
+        """Why g(r) is missing at some or all of the frames it samples (None when it is not)."""
+        if not getattr(self, "_g_skipped", None):
+            return None
+        n, of = len(self._g_skipped), len(self._g_skipped) + len(self._g_frames)
+        where = "at any of the frames it samples" if n == of else f"at {n} of the {of} frames it samples"
+        return (f"g(r) not computed {where}: its range r_max = {self.r_max:g} d exceeds half the box's narrowest "
+                f"width ({min(self._g_skipped):.2g} d); a larger box (more particles) gives it")
 
     def _class_stresses(self, ts, step: int, atom_class: np.ndarray) -> dict[str, float]:
         """Shear stress carried by each cluster class, Pa. tau_xz: per-atom stress/atom is
@@ -785,6 +799,7 @@ class StructureAnalysis(AnalysisBase):
                            "plate_width_ratio": PLATE_ASPECT, "plate_min_width_spheres": PLATE_MIN_WIDTH},
             "definitions": DEFINITIONS,
             "energy_cutoff_d": self.energy_cutoff,
+            **({"g_r_note": self.g_r_note} if self.g_r_note else {}),
             **({"energy_cutoff_note": f"frames tilted near the box flip are narrower than twice the cut-off: their "
                                       f"magnetic energy sums pairs to {self._energy_cut_clamped:.4g} d"}
                if self._energy_cut_clamped is not None else {}),
@@ -804,7 +819,7 @@ class StructureAnalysis(AnalysisBase):
         record.write_structure(df, self.results.summary)
         if plot:
             record.claim(STRUCTURE_PLOT_FILE)
-            _plot_structure(self.run_dir / STRUCTURE_PLOT_FILE, df, self.edges, self._g_frames)
+            _plot_structure(self.run_dir / STRUCTURE_PLOT_FILE, df, self.edges, self._g_frames, self.g_r_note)
         return df
 
     def record(self, plot: bool = True) -> pd.DataFrame:
@@ -841,14 +856,17 @@ def analyze_and_record(run_dir, verbose: bool = False) -> pd.DataFrame:
     return StructureAnalysis(run_dir).run(verbose=verbose).record()
 
 
-def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames) -> None:
+def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames, g_note: str | None = None) -> None:
     fig, (a, b) = subplots(1, 2, figsize=(10, 4))
     r = 0.5 * (edges[1:] + edges[:-1])
     for t, g in g_frames.values():
         a.plot(r, g, label=f"t = {t * 1e3:.3g} ms")
     a.set_xlabel("r / d")
     a.set_ylabel("g(r)")
-    a.legend()
+    if g_frames:
+        a.legend()
+    if g_note:  # an empty panel says why it is empty
+        a.text(0.5, 0.5, textwrap.fill(g_note, 48), transform=a.transAxes, ha="center", va="center", fontsize=8)
     t_ms = df["time_s"] * 1e3
     for name in CLASSES:
         b.plot(t_ms, df[f"frac_{name}"], marker=".", label=name, color=CLASS_COLORS[name])

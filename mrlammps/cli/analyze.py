@@ -52,6 +52,8 @@ def cmd_analyze(args) -> int:
     frame = analysis.run(verbose=verbose).record()
     if analysis.dump_note:
         print(f"note: {analysis.dump_note}")
+    if analysis.g_r_note:
+        print(f"note: {analysis.g_r_note}")
     note = failure_note(summary, f"the run {target}")
     if note:
         print(note)

@@ -160,7 +160,13 @@ def _compare(args) -> int:
               "round-off, 1e-9 of the mean, and above 1 % of the runs' own standard error):")
         for k, r in enumerate(runs):
             print(f"  run_{k}: {names[k]} ({r})")
-        print(means.to_string(index=False))
+        if means.empty:
+            print("  no steady-state values in any run: none reached its averaging window")
+        else:
+            if not summaries[0].get("steady_state"):
+                print(f"  run_0 ({names[0]}) has no steady-state values: no differences are computed; put a run "
+                      "that reached its averaging window first")
+            print(means.to_string(index=False))
         structure = compare_structure(runs)
         if structure is not None:
             print("\nstructure (steady state):")
@@ -170,9 +176,12 @@ def _compare(args) -> int:
     print(f"\nwrote {out}")
     if structure is not None:
 
-        gr_png = out.with_name(out.stem + "_gr.png")
-        plot_rdfs(runs, gr_png, labels=names)
-        print(f"wrote {gr_png} (g(r) at the last analysed time)")
+        gr_png, left_out = plot_rdfs(runs, out.with_name(out.stem + "_gr.png"), labels=names)
+        if gr_png is None:
+            print("no g(r) figure: " + "; ".join(left_out))
+        else:
+            print(f"wrote {gr_png} (g(r) at the last analysed time)"
+                  + "".join(f"\n  left out: {note}" for note in left_out))
     for k, r in enumerate(runs[1:], start=1):
         if (runs[0] / "dump.lammpstrj").exists() and (r / "dump.lammpstrj").exists():
             verdict = compare_dumps(runs[0], r, rtol=args.rtol, atol=args.atol)

@@ -70,16 +70,18 @@ def compare_means(run_dirs: list[str | Path]) -> pd.DataFrame:
     that of the difference series (``paired_k`` True); otherwise the two errors are
     combined as independent."""
     summaries = [_summary(Path(d)) for d in run_dirs]
-    names = [n for n in summaries[0].get("steady_state", {})]
+    # every run's observables, the reference's first: a reference that failed before its
+    # window has none, and its rows must not vanish with it (NaN where a run has no value)
+    names = list(dict.fromkeys(n for s in summaries for n in s.get("steady_state", {})))
     rows = []
     for name in names:
         row: dict[str, object] = {"observable": name}
-        ref = summaries[0]["steady_state"][name]
+        ref = summaries[0].get("steady_state", {}).get(name)
         for k, s in enumerate(summaries):
             stat = s.get("steady_state", {}).get(name)
             row[f"mean_{k}"] = stat["mean"] if stat else math.nan
             row[f"sem_{k}"] = stat["sem"] if stat else math.nan
-            if k > 0 and stat:
+            if k > 0 and stat and ref:
                 paired = _paired(Path(run_dirs[0]), Path(run_dirs[k]), name, summaries[0], s)
                 diff = stat["mean"] - ref["mean"]
                 err = paired.sem if paired is not None else math.hypot(stat["sem"], ref["sem"])
