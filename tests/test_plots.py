@@ -220,3 +220,25 @@ def test_a_label_never_shows_pythons_none():
     assert condition("run.average_from_s", None) == "run.average_from_s unset"
     assert "None" not in condition("kinetics.normal_force_cap", None)
     assert condition("friction.mu", 2.5).endswith("2.5")
+
+
+def test_a_caption_states_every_field_that_is_not_the_default_scene_s():
+    """review9: a sweep run with a 3 d dipole cut-off, the normal-force cap and mutual
+    induction had a caption that listed none of them (only a fixed list of fields)."""
+    fixed = {"dipole.cutoff_d": 3.0, "kinetics.normal_force_cap": 10.0, "field.mutual_induction": True,
+             "run.vdw_cutoff_d": 1.5, "material.youngs_modulus_Pa": 1e9,  # the default's values: not stated
+             "run.dump_frames": 20, "name": "x", "run.sample_every_steps": 50}  # bookkeeping: not conditions
+    first = sweep_figure(results_table(), "friction.mu", fixed=fixed).caption.splitlines()[0]
+    for text in ("dipole.cutoff_d = 3", "kinetics.normal_force_cap = 10", "field.mutual_induction = yes"):
+        assert text in first, first
+    for text in ("vdw_cutoff", "youngs", "dump_frames", "name", "sample_every"):
+        assert text not in first, first
+    # a preset's own material values are the preset's, not a departure from the default scene
+    from mrlammps.scene.schema import PRESETS
+
+    fe = {"material.preset": "Fe3O4@SiO2", **{f"material.{k}": v for k, v in PRESETS["Fe3O4@SiO2"].items()}}
+    first = sweep_figure(results_table(), "friction.mu", fixed=fe).caption.splitlines()[0]
+    assert "Fe3O4@SiO2" in first and "youngs" not in first and "poisson" not in first and "diameter" not in first
+    fe["material.youngs_modulus_Pa"] = 0.2e9  # the preset's E changed: stated
+    first = sweep_figure(results_table(), "friction.mu", fixed=fe).caption.splitlines()[0]
+    assert "youngs_modulus" in first or "E =" in first, first

@@ -16,6 +16,7 @@ time of a fixed strain zipped with the rate) move along x: one axis, not a split
 from __future__ import annotations
 
 import difflib
+import functools
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -57,6 +58,50 @@ FIELDS: dict[str, tuple[str, str, str]] = {
 CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "shear.rate_per_s", "field.H_kA_per_m",
                   "field.magnetization", "friction.mu", "friction.spring", "kinetics.rotation", "dipole.style",
                   "field.multibody_correction", "material.preset", "run.time_s")
+# Fields that say how a run was recorded or named, not the physics a figure shows.
+NOT_CONDITIONS = ("name", "system.seed", "run.dump_frames", "run.sample_every_steps", "run.max_time_s",
+                  "run.target_sem_percent")
+
+
+@functools.lru_cache(maxsize=1)
+def _default_scene_fields() -> dict[str, Any]:
+    from mrlammps.scene.load import load_scene  # noqa: PLC0415 (the default scene: read once, when a caption needs it)
+
+    return dotted_fields(load_scene().resolved())
+
+
+def _reference_value(name: str, conditions: dict[str, Any]) -> Any:
+    """What a field is when a scene does not set it: the preset's value for a material field
+    of a preset the conditions name, else the default scene's."""
+    from mrlammps.scene.schema import PRESETS  # noqa: PLC0415
+
+    section, _, key = name.partition(".")
+    preset = PRESETS.get(conditions.get("material.preset"), {})
+    if section == "material" and key in preset:
+        return preset[key]
+    return _default_scene_fields().get(name, _MISSING)
+
+
+_MISSING = object()
+
+
+def caption_conditions(conditions: dict[str, Any], skip=(), first=CAPTION_FIELDS) -> dict[str, Any]:
+    """The fixed conditions a caption states: the ``first`` fields present, then every other
+    single-valued field whose value is not the default scene's (a 3 d cut-off, the cap,
+    mutual induction change what the figure shows), bookkeeping fields (NOT_CONDITIONS) and
+    ``skip`` left out."""
+    def departs(name: str, value: Any) -> bool:
+        if name in first or name in NOT_CONDITIONS or not isinstance(value, (str, int, float, bool)):
+            return False
+        ref = _reference_value(name, conditions)
+        if isinstance(value, (int, float)) and isinstance(ref, (int, float)) and not isinstance(value, bool):
+            return not np.isclose(float(value), float(ref), rtol=1e-12, atol=0.0)
+        return ref is _MISSING or value != ref
+
+    names = [k for k in first if k in conditions] + [k for k, v in conditions.items() if departs(k, v)]
+    return {k: conditions[k] for k in names if k not in skip}
+
+
 # Results columns; tau_<kind>_<part>_Pa and the unit suffixes are handled in ``label``.
 COLUMNS: dict[str, str] = {
     "contact_number": "contact number z (contacts per sphere)",
@@ -336,7 +381,7 @@ def sweep_figure(
     panel_fields = [c for c in split if c not in curve_fields]
     conditions = dict(fixed or {})
     conditions.update(rule.fixed)
-    shown = {k: conditions[k] for k in CAPTION_FIELDS if k in conditions and k != x and k not in varying}
+    shown = caption_conditions(conditions, skip=[x, *varying])
 
     panels = list(done.groupby(panel_fields, sort=True, dropna=False)) if panel_fields else [((), done)]
     ncols = min(3, len(panels))

@@ -16,7 +16,15 @@ from mrlammps.analyses.oscillatory import (
     analyze_oscillatory,
     linear_range_end,
 )
-from mrlammps.analyses.plots import Split, condition, fixed_conditions, save_figure, split_runs, subplots
+from mrlammps.analyses.plots import (
+    Split,
+    caption_conditions,
+    condition,
+    fixed_conditions,
+    save_figure,
+    split_runs,
+    subplots,
+)
 from mrlammps.studies.manifest import RUNS, zipped_groups
 from mrlammps.studies.table import collect, run_status
 
@@ -91,7 +99,8 @@ def sweep_caption(agg: pd.DataFrame, run_dirs: list[Path], column: str, rule: Sp
 
     fixed = fixed_conditions(run_dirs)
     split = rule.split if rule else []
-    shown = ", ".join(condition(k, fixed[k]) for k in SWEEP_CAPTION_FIELDS if k in fixed and k not in split)
+    shown = ", ".join(condition(k, v) for k, v in
+                      caption_conditions(fixed, skip=[*split, AMPLITUDE, "shear.frequency_Hz"], first=SWEEP_CAPTION_FIELDS).items())
     seeds = f"{int(agg['runs'].min())}" + (f"-{int(agg['runs'].max())}" if agg["runs"].nunique() > 1 else "")
     sources = sorted(set(agg["error_source"])) if "error_source" in agg else \
         ["between seeds, or within the run (between periods) for a single run"]

@@ -43,7 +43,7 @@ from matplotlib import colormaps
 from scipy.optimize import OptimizeWarning, curve_fit
 
 from mrlammps.analyses.plots import (
-    CAPTION_FIELDS,
+    caption_conditions,
     condition,
     fixed_conditions,
     label,
@@ -819,7 +819,7 @@ def flow_curve_figure(run_dirs: list[Path], result: FlowCurveResult, fitted, gro
     a3.set_xlabel("Mason number Mn = 72 eta_f gdot / (mu0 M^2)")
     a3.set_ylabel("apparent viscosity / zero-field viscosity")
     fixed = fixed_conditions(run_dirs)
-    shown = [condition(k, fixed[k]) for k in CAPTION_FIELDS if k in fixed and k != RATE and k not in groups]
+    shown = [condition(k, v) for k, v in caption_conditions(fixed, skip=[RATE, *groups]).items()]
     kinds = sorted(set(c["error_source"].iloc[0] for _, c, _ in fitted))
     caption = [
         "fixed: " + (", ".join(shown) or "-"),
