@@ -371,3 +371,18 @@ def test_a_move_of_the_optimum_counts_resamples_without_one_against_the_claim():
     assert d.verdict.startswith("inconclusive"), (d.verdict, d.evidence)
     assert "92 % of resamples" in d.evidence or "93 % of resamples" in d.evidence
     assert claims.claim_optimum_shift(curve_table(150.0), rate, "plate", True).verdict == "reproduced"
+
+
+def test_a_confirmation_table_takes_its_fixed_conditions_from_its_own_matrix(tmp_path):
+    """A committed table leaves out what its matrix holds fixed; for a confirmation's table
+    (confirm/literal_rate_phi.toml: H 171 kA/m, Ms 366 kA/m, the literal preset's rotation none,
+    cap and induction) they were read from the paper's base scene (H 34, Ms 200, overdamped)."""
+    rows = [{"system.seed": 1, "friction.mu": mu, "shear.rate_per_s": 100.0, "run.time_s": 0.05,
+             "system.volume_fraction": 0.1, "status": "completed", "tau_plate_total_Pa": 100.0 + mu,
+             "tau_xz_total_Pa": 50.0} for mu in (0.5, 2.5)]
+    path = tmp_path / "literal_rate_phi_results.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    got = claims.load(f"pei2020-literal={path}")
+    assert (got[claims.H] == 171.0).all() and (got[claims.MS] == 366e3).all()
+    assert (got[claims.ROTATION] == "none").all() and (got[claims.CAP] == 10.0).all()
+    assert (got[claims.INDUCTION]).all() and (got["model"] == "pei2020-literal").all()

@@ -7,8 +7,8 @@
 
 A SWEEP is a sweep directory (results.csv, with structure_* columns after `mrlammps analyze`)
 or a committed results table (`*_results.csv`); a condition the table has no column for is
-read from the sweep's run directories, or for a table from its campaign matrix
-(`campaign/<name>.toml` for `<name>_results.csv`). `--tables DIR` takes the committed tables
+read from the sweep's run directories, or for a table from its matrix (`campaign/<name>.toml`
+or `confirm/<name>.toml` for `<name>_results.csv`). `--tables DIR` takes the committed tables
 of DIR by their names. Any SWEEP may be written NAME=SWEEP to name the model its runs belong
 to (e.g. `--large pei2020-literal=sweeps/literal-large`); otherwise the model is named by
 what differs from the default model (`default`, `rotation-none`, `rolling`, `cap-10`,
@@ -191,8 +191,9 @@ def load(source: str | None) -> pd.DataFrame | None:
             section, field = column.split(".")
             table[column] = [getattr(getattr(sc, section), field) for sc in scenes]
     elif missing:
-        stem = csv_path.stem.removesuffix("_results")
-        fixed = _conditions_of_matrix(HERE / "campaign" / f"{stem}.toml")
+        stem = csv_path.stem.removesuffix("_results")  # its matrix: a campaign's or a confirmation's
+        matrices = [HERE / folder / f"{stem}.toml" for folder in ("campaign", "confirm")]
+        fixed = _conditions_of_matrix(next((m for m in matrices if m.exists()), None))
         for column in missing:
             table[column] = fixed[column]
     table["model"] = name or (table.apply(model_label, axis=1) if len(table) else [])
@@ -219,6 +220,9 @@ def committed_tables(folder: Path) -> dict[str, list[str]]:
     # the literal preset's confirmation (confirm/confirm.py): friction curves of the model named so
     if (folder / "confirm_results.csv").exists():
         out["large"].append(f"pei2020-literal={folder / 'confirm_results.csv'}")
+    # ... and its claims 7-8 (confirm/literal_rate_phi.toml)
+    if (folder / "literal_rate_phi_results.csv").exists():
+        out["rate_phi"].append(f"pei2020-literal={folder / 'literal_rate_phi_results.csv'}")
     return out
 
 
