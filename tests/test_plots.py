@@ -229,7 +229,7 @@ def test_a_caption_states_every_field_that_is_not_the_default_scene_s():
              "run.vdw_cutoff_d": 1.5, "material.youngs_modulus_Pa": 1e9,  # the default's values: not stated
              "run.dump_frames": 20, "name": "x", "run.sample_every_steps": 50}  # bookkeeping: not conditions
     first = sweep_figure(results_table(), "friction.mu", fixed=fixed).caption.splitlines()[0]
-    for text in ("dipole.cutoff_d = 3", "kinetics.normal_force_cap = 10", "field.mutual_induction = yes"):
+    for text in ("dipole cut-off = 3 d", "c_cap = 10", "induction = yes"):
         assert text in first, first
     for text in ("vdw_cutoff", "youngs", "dump_frames", "name", "sample_every"):
         assert text not in first, first

@@ -53,6 +53,16 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "material.youngs_modulus_Pa": ("E", "Young's modulus E", "Pa"),
     "material.hamaker_J": ("A_H", "Hamaker constant", "J"),
     "fluid.viscosity_Pa_s": ("eta", "carrier viscosity eta", "Pa s"),
+    "material.saturation_magnetization_A_per_m": ("Ms", "saturation magnetization Ms", "A/m"),
+    "material.poisson_ratio": ("nu", "Poisson ratio nu", ""),
+    "material.density_kg_per_m3": ("density", "particle density", "kg/m^3"),
+    "field.initial_susceptibility": ("chi0", "initial susceptibility chi0", ""),
+    "field.mutual_induction": ("induction", "mutual induction", ""),
+    "friction.rolling_mu": ("mu_r", "rolling friction coefficient mu_r", ""),
+    "dipole.cutoff_d": ("dipole cut-off", "dipole cut-off", "d"),
+    "kinetics.normal_force_cap": ("c_cap", "normal-force cap c_cap", ""),
+    "kinetics.mindlin_stiffness": ("k_t", "Mindlin stiffness", ""),
+    "kinetics.rotational_drag_factor": ("rotational drag", "rotational drag / Stokes drag", ""),
 }
 # The conditions every caption states when they are fixed (in this order).
 CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "shear.rate_per_s", "field.H_kA_per_m",
