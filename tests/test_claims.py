@@ -386,3 +386,24 @@ def test_a_confirmation_table_takes_its_fixed_conditions_from_its_own_matrix(tmp
     assert (got[claims.H] == 171.0).all() and (got[claims.MS] == 366e3).all()
     assert (got[claims.ROTATION] == "none").all() and (got[claims.CAP] == 10.0).all()
     assert (got[claims.INDUCTION]).all() and (got["model"] == "pei2020-literal").all()
+
+
+def test_the_optimum_figure_states_the_model_and_law_of_its_runs(tmp_path):
+    """campaign/figures.py optimum had a fixed caption (Froehlich-Kennelly chi0 = 10.5, the
+    default model's): under the literal preset's runs it named the wrong law and no cap."""
+    spec = importlib.util.spec_from_file_location("figures", ROOT / "examples/paper/campaign/figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    rows = [{"system.seed": 1, "friction.mu": mu, "shear.rate_per_s": 100.0, "run.time_s": 0.05,
+             "system.volume_fraction": 0.1, "status": "completed", "tau_plate_total_Pa": 100.0 + mu}
+            for mu in (0.5, 2.5)]
+    path = tmp_path / "literal_rate_phi_results.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    text = figures.conditions_of(figures.claims.load(f"pei2020-literal={path}"))
+    for part in ("model pei2020-literal", "Ms = 366 kA/m", "H = 171 kA/m", "langevin law", "rotation none",
+                 "normal-force cap 10", "mutual induction"):
+        assert part in text, text
+    text = figures.conditions_of(figures.claims.load(str(RESULTS / "rate_phi_results.csv")))
+    for part in ("model default", "frohlich-kennelly law chi0 = 10.5", "rotation overdamped", "no normal-force cap",
+                 "no mutual induction"):
+        assert part in text, text

@@ -108,8 +108,32 @@ def optimum(args) -> None:
         for ax in axes[:, col]:
             ax.axvspan(2.0, 2.75, color="0.9", zorder=0, label="the paper's optimum, 2-2.75" if ax is axes[0, col] else None)
             ax.legend(fontsize=7)
-    _finish(fig, args.out, "N = 2000, d = 300 nm, Ms = 366 kA/m, H = 171 kA/m, Froehlich-Kennelly chi0 = 10.5, "
-                           f"strain 5 (60 1/s: 83.3 ms), averaged over the second half; {ERRORS}")
+    _finish(fig, args.out, f"{conditions_of(pd.concat([by_rate, by_phi]))}, strain 5 (60 1/s: 83.3 ms), "
+                           f"averaged over the second half; {ERRORS}")
+
+
+def conditions_of(table: pd.DataFrame) -> str:
+    """The model and the fixed conditions of a loaded table, read from it (the literal preset's
+    runs are not the default model's: a fixed caption named the wrong law)."""
+    def one(column: str):
+        values = table[column].dropna().unique() if column in table.columns else []
+        return values[0] if len(values) == 1 else None
+
+    parts = [f"model {', '.join(sorted(table['model'].unique()))}"]
+    for column, text in ((claims.N_PARTICLES, "N = {:g}"), (claims.MS, "Ms = {:g} kA/m"), (H, "H = {:g} kA/m")):
+        value = one(column)
+        if value is not None:
+            parts.append(text.format(value / 1e3 if column == claims.MS else value))
+    law, chi0 = one(claims.LAW), one(claims.CHI0)
+    if law is not None:
+        parts.append(f"{law} law" + (f" chi0 = {chi0:g}" if law == "frohlich-kennelly" and chi0 is not None else ""))
+    rotation, cap, induction = one(claims.ROTATION), one(claims.CAP), one(claims.INDUCTION)
+    if rotation is not None:
+        parts.append(f"rotation {rotation}")
+    parts.append(f"normal-force cap {cap:g}" if cap is not None and cap == cap else "no normal-force cap")
+    if induction is not None:
+        parts.append("mutual induction" if str(induction).lower() in ("true", "1") else "no mutual induction")
+    return ", ".join(parts)
 
 
 def strain(args) -> None:
