@@ -242,3 +242,25 @@ def test_a_caption_states_every_field_that_is_not_the_default_scene_s():
     fe["material.youngs_modulus_Pa"] = 0.2e9  # the preset's E changed: stated
     first = sweep_figure(results_table(), "friction.mu", fixed=fe).caption.splitlines()[0]
     assert "youngs_modulus" in first or "E =" in first, first
+
+
+def test_a_results_warning_names_the_run_by_its_conditions_while_the_others_are_pending(tmp_path, capsys):
+    """With one run completed and the rest pending (a sweep in progress), no field differs
+    between the completed runs, and the drift warning named the run by its key."""
+    import json
+
+    from fake_sweep import make_sweep
+    from mrlammps.cli.main import main
+    from mrlammps.studies.table import collect
+
+    sweep = make_sweep(tmp_path / "s", {"friction.mu": [0.5, 2.5]})
+    table = collect(sweep)
+    key_low, key_high = (table.loc[table["friction.mu"] == mu, "key"].iloc[0] for mu in (0.5, 2.5))
+    (sweep / "runs" / key_low / "summary.json").unlink()  # pending
+    path = sweep / "runs" / key_high / "summary.json"
+    summary = json.loads(path.read_text())
+    summary["steady_state"]["tau_plate_total_Pa"]["stationary"] = False
+    path.write_text(json.dumps(summary))
+    assert main(["results", str(sweep)]) == 0
+    (warning,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("WARNING")]
+    assert "mu = 2.5" in warning and key_high not in warning, warning

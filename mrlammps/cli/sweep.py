@@ -68,10 +68,11 @@ def _results_text(table) -> str:
 
 def _results_warnings(table) -> list[str]:
     """Loud lines for runs whose headline window drifts or holds < 10 independent samples,
-    each run named by its conditions (the fields that vary in the sweep), not its key."""
+    each run named by its conditions (the fields that vary in the sweep, pending runs included:
+    while one run is done nothing varies between the done ones), not its key."""
     lines = []
     done = table[table["status"] == "completed"] if "status" in table else table
-    fields = differing_fields(done[[c for c in done.columns if "." in c]].to_dict("records"))
+    fields = differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
 
     def names(rows) -> str:
         return "; ".join(label_rows(rows.to_dict("records"), fields)) if fields else ", ".join(rows["key"])
