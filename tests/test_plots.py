@@ -264,3 +264,17 @@ def test_a_results_warning_names_the_run_by_its_conditions_while_the_others_are_
     assert main(["results", str(sweep)]) == 0
     (warning,) = [ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("WARNING")]
     assert "mu = 2.5" in warning and key_high not in warning, warning
+
+
+def test_a_point_whose_run_drifts_is_drawn_open_and_the_caption_says_why():
+    """A mean over a window that drifts is not a steady state (the literal preset at
+    Ms = 366 kA/m, mu 2.5 rose 4x over 25-50 ms) and looked like any other point."""
+    table = results_table(seeds=(1, 2))
+    table["tau_plate_total_Pa_stationary"] = True
+    table.loc[(table["friction.mu"] == 1.0) & (table["field.H_kA_per_m"] == 171) & (table["system.seed"] == 2),
+              "tau_plate_total_Pa_stationary"] = False
+    sf = sweep_figure(table, "friction.mu")
+    assert sf.drifting == [("", "H = 171 kA/m", 1.0)]
+    assert "open markers (1)" in sf.caption and "drifts" in sf.caption
+    steady = sweep_figure(results_table(seeds=(1, 2)).assign(tau_plate_total_Pa_stationary=True), "friction.mu")
+    assert steady.drifting == [] and "open markers" not in steady.caption

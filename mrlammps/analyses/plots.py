@@ -281,6 +281,7 @@ class SweepFigure:
     error_bar: str = ""
     caption: str = ""
     caption_lines: int = 0  # as wrapped on the figure
+    drifting: list[tuple[str, str, Any]] = field(default_factory=list)  # (panel, curve, x) of open markers
 
 
 @dataclass
@@ -348,6 +349,12 @@ def _curve_points(cdata: pd.DataFrame, x: str, y: str, has_sem: bool, kinds: set
     return rows
 
 
+def _drifts(rows: pd.DataFrame, y: str) -> bool:
+    """Whether a run of ``rows`` is flagged not stationary in ``y`` (NaN: not measured)."""
+    col = f"{y}_stationary"
+    return col in rows.columns and bool(rows[col].map(lambda v: v is False or str(v).lower() == "false").any())
+
+
 def _error_bar_text(kinds: set) -> str:
     """What the error bars of a sweep figure are, from the kinds ``_curve_points`` saw."""
     if any(k == "between" for k, _ in kinds):
@@ -408,8 +415,13 @@ def sweep_figure(
             ckey = ckey if isinstance(ckey, tuple) else (ckey,)
             xs, ms, es = zip(*_curve_points(cdata, x, y, has_sem, kinds))
             lab = _combo_label(curve_fields, ckey)
-            ax.errorbar(xs, ms, yerr=es, marker="o", capsize=3, label=lab or None)
+            drawn = ax.errorbar(xs, ms, yerr=es, marker="o", capsize=3, label=lab or None)
             out.curves.append((title, lab))
+            # a point holding a run whose window drifts is no steady state: drawn open
+            drift = [(xv, m) for xv, m in zip(xs, ms) if _drifts(cdata[cdata[x] == xv], y)]
+            if drift:
+                ax.plot(*zip(*drift), "o", mfc="white", mec=drawn.lines[0].get_color(), zorder=3)
+                out.drifting.extend((title, lab, xv) for xv, _ in drift)
         ax.axhline(0, color="0.8", lw=0.8)
         ax.set_xlabel(label(x))
         if title:
@@ -423,6 +435,9 @@ def sweep_figure(
     out.error_bar = _error_bar_text(kinds)
     avg_text = rule.caption()
     lines = ["fixed: " + (", ".join(condition(k, v) for k, v in shown.items()) or "-"), avg_text + "; " + out.error_bar]
+    if out.drifting:
+        lines.append(f"open markers ({len(out.drifting)}): a run in the point drifts over its averaging window "
+                     "(not a steady state; its mean depends on the window)")
     # Characters per caption line: the figure's width (5.2 in per panel column) in 8 pt text,
     # about 4.6 pt per character, so no line runs past the right edge.
     wrapped = [w for line in lines for w in textwrap.wrap(line, width=int(5.2 * ncols * 72 / 4.6))]
