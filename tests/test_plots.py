@@ -278,3 +278,23 @@ def test_a_point_whose_run_drifts_is_drawn_open_and_the_caption_says_why():
     assert "open markers (1)" in sf.caption and "drifts" in sf.caption
     steady = sweep_figure(results_table(seeds=(1, 2)).assign(tau_plate_total_Pa_stationary=True), "friction.mu")
     assert steady.drifting == [] and "open markers" not in steady.caption
+
+
+def test_a_time_series_figure_states_its_conditions_and_names_a_single_run_by_them(tmp_path, monkeypatch):
+    """plot --timeseries of one run of a sweep labelled it by its key and stated no condition."""
+    import mrlammps.analyses.plots as plots
+    from fake_sweep import make_sweep
+    from mrlammps.cli.main import main
+    from mrlammps.studies.table import collect
+
+    sweep = make_sweep(tmp_path / "s", {"friction.mu": [0.5, 2.5]}, timeseries=True,
+                       base={"system": {"n_particles": 300}, "kinetics": {"normal_force_cap": 10.0}})
+    key = collect(sweep).set_index("friction.mu").loc[2.5, "key"]
+    figures = []
+    monkeypatch.setattr(plots, "save_figure", lambda fig, path, **kw: figures.append(fig) or Path(path))
+    assert main(["plot", str(sweep), "--timeseries", key, "-o", str(tmp_path / "t.png")]) == 0
+    (fig,) = figures
+    legend = [t.get_text() for ax in fig.axes if ax.get_legend() for t in ax.get_legend().get_texts()]
+    assert "mu = 2.5" in legend and key not in " ".join(legend), legend
+    caption = " ".join(t.get_text() for t in fig.texts)
+    assert "N = 300" in caption and "c_cap = 10" in caption, caption

@@ -475,7 +475,12 @@ def plot_timeseries(
     ax.set_xlabel("time t (ms)")
     ax.set_ylabel(label(column))
     ax.legend(fontsize=8)
-    return save_figure(fig, out_png)
+    # what the runs share, under the axes (what differs is in the legend)
+    shown = caption_conditions(fixed_conditions(run_dirs))
+    lines = textwrap.wrap("fixed: " + (", ".join(condition(k, v) for k, v in shown.items()) or "-"),
+                          width=int(7 * 72 / 4.6))
+    fig.text(0.01, 0.01, "\n".join(lines), fontsize=8, va="bottom", ha="left")
+    return save_figure(fig, out_png, caption_lines=len(lines))
 
 
 def plot_split(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -> Path:

@@ -37,7 +37,7 @@ from matplotlib.patches import Circle
 from MDAnalysis.lib.mdamath import triclinic_vectors
 
 from mrlammps.analyses.dumps import open_dump
-from mrlammps.analyses.plots import subplots
+from mrlammps.analyses.plots import caption_conditions, condition, subplots
 from mrlammps.analyses.structure import (
     CLASS_COLORS,
     CLASSES,
@@ -46,6 +46,7 @@ from mrlammps.analyses.structure import (
 )
 from mrlammps.record.files import SNAPSHOT_PREFIX
 from mrlammps.record.run_record import RunRecord
+from mrlammps.scene.tomlio import dotted_fields
 
 RENDERERS = ("auto", "ovito", "matplotlib")
 # How to install an optional renderer or writer: the packages themselves (whatever installed
@@ -76,14 +77,16 @@ class FrameView:
     conditions: str = ""
 
 
-def _conditions(run_dir: Path) -> str:
-    try:
+SNAPSHOT_FIELDS = ("system.n_particles", "system.volume_fraction", "field.H_kA_per_m", "shear.rate_per_s",
+                   "friction.mu")
 
-        scene = RunRecord(run_dir).scene_data
-        sy, fi, sh = scene.get("system", {}), scene.get("field", {}), scene.get("shear", {})
-        return (f"N = {sy.get('n_particles')}, phi = {sy.get('volume_fraction'):g}, "
-                f"H = {fi.get('H_kA_per_m'):g} kA/m, rate = {sh.get('rate_per_s'):g} 1/s, "
-                f"mu = {scene.get('friction', {}).get('mu'):g}")
+
+def _conditions(run_dir: Path) -> str:
+    """N, phi, H, rate, mu, then every field the run sets away from the default scene (its
+    rotation, cap, Ms ...: a picture of the literal preset is not one of the default model)."""
+    try:
+        fields = dotted_fields(RunRecord(run_dir).scene_data)
+        return ", ".join(condition(k, v) for k, v in caption_conditions(fields, first=SNAPSHOT_FIELDS).items())
     except Exception:  # noqa: BLE001  - a title without conditions is still a picture
         return ""
 
@@ -250,9 +253,13 @@ def render_ovito(view: FrameView, run_dir: str | Path, out_png: str | Path, size
         half = (size[0] // 2, size[1])
         side = Viewport(type=Viewport.Type.Ortho, camera_dir=(0, 1, 0), camera_up=(0, 0, 1))
         top = Viewport(type=Viewport.Type.Ortho, camera_dir=(0, 0, -1), camera_up=(0, 1, 0))
+        condition_lines = textwrap.wrap(view.conditions, 52)
+        extra = 0.09 * max(0, len(condition_lines) - 2)  # more lines of conditions than the two the zoom leaves room for
         for vp, name in ((side, "side view (xz)"), (top, "top view (xy)")):
             vp.zoom_all(size=half)
-            vp.fov *= 1.2  # room for the labels
+            vp.fov *= 1.2 + extra  # room for the labels
+            up = np.asarray(vp.camera_up, dtype=float)
+            vp.camera_pos = tuple(np.asarray(vp.camera_pos, dtype=float) - up / np.linalg.norm(up) * vp.fov * extra * 0.5)
             vp.overlays.append(TextLabelOverlay(text=name, font_size=0.045, offset_y=-0.005,
                                                 text_color=(0.1, 0.1, 0.1)))
         side.overlays.append(TextLabelOverlay(text=_time_text(view), font_size=0.04, offset_y=-0.06,
@@ -264,7 +271,7 @@ def render_ovito(view: FrameView, run_dir: str | Path, out_png: str | Path, size
                   + "&nbsp; ".join(items[3:]) + "</span>")
         top.overlays.append(TextLabelOverlay(text=legend, font_size=0.035, alignment=_qt_bottom_left(),
                                              offset_y=0.01, text_color=(0.1, 0.1, 0.1)))
-        conditions = '<span style="font-family:sans-serif">' + view.conditions.replace(", rate", ",<br>rate") + "</span>"
+        conditions = '<span style="font-family:sans-serif">' + "<br>".join(condition_lines) + "</span>"
         side.overlays.append(TextLabelOverlay(text=conditions, font_size=0.035,
                                               alignment=_qt_bottom_left(), offset_y=0.01,
                                               text_color=(0.1, 0.1, 0.1)))

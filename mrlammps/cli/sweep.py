@@ -66,6 +66,16 @@ def _results_text(table) -> str:
     return "\n".join([text, *_results_warnings(table)])
 
 
+def _sweep_labels(table, keys: list[str]) -> list[str] | None:
+    """Runs of a sweep named by the fields that vary over the whole sweep (one run alone has
+    nothing that differs from the others drawn with it); None for a sweep of one condition."""
+    fields = differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
+    if not fields:
+        return None
+    rows = table.set_index("key")
+    return label_rows([rows.loc[k].to_dict() for k in keys], fields)
+
+
 def _results_warnings(table) -> list[str]:
     """Loud lines for runs whose headline window drifts or holds < 10 independent samples,
     each run named by its conditions (the fields that vary in the sweep, pending runs included:
@@ -117,7 +127,7 @@ def cmd_plot(args) -> int:
         missing = [k for k, d in zip(args.timeseries, dirs) if not d.is_dir()]
         if missing:
             raise UsageError(f"{sweep_dir}: no run {missing[0]!r} (the keys are in `mrlammps results {sweep_dir}`)")
-        plot_timeseries(dirs, out, column=args.y)
+        plot_timeseries(dirs, out, column=args.y, labels=_sweep_labels(collect(sweep_dir), args.timeseries))
     else:
         if not args.x:
             print("error: give --x FIELD (an axis of the sweep) or --timeseries KEY ...", file=sys.stderr)
