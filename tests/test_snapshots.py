@@ -163,3 +163,20 @@ def test_movie_without_imageio_fails_before_drawing_a_frame(tiny_run, tmp_path, 
         assert "pip install imageio imageio-ffmpeg" in err and 'pip install ".[movie]"' in err, err
         assert "mrlammps[movie]" not in err, err
         assert not drawn and not (tmp_path / "m.mp4").exists()
+
+
+def test_a_snapshot_states_the_fields_its_run_sets_away_from_the_default_scene(tmp_path):
+    """The title said N, phi, H, rate and mu only: a picture of the literal preset (rotation
+    none, the cap, Ms 366 kA/m) read as one of the default model."""
+    from mrlammps.analyses.snapshots import _conditions
+    from mrlammps.scene.load import scene_from_dict
+    from mrlammps.scene.tomlio import dumps_toml
+
+    scene = scene_from_dict({"kinetics": {"rotation": "none", "normal_force_cap": 10.0},
+                             "material": {"saturation_magnetization_A_per_m": 366e3}}).resolved()
+    (tmp_path / "scene.toml").write_text(dumps_toml(scene))
+    text = _conditions(tmp_path)
+    assert text.startswith("N = 2000, phi = 0.1, H = 34 kA/m, rate = 100 1/s, mu = 0.27"), text
+    for part in ("rotation = none", "c_cap = 10", "Ms = 366000 A/m"):
+        assert part in text, text
+    assert "seed" not in text and "dump" not in text
