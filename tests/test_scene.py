@@ -166,3 +166,21 @@ def test_scene_defaults_match_model_md():
     s = Scene()
     assert s.material.asperity_height_d == 0.01 and s.fluid.viscosity_Pa_s == 0.1
     assert s.run.vdw_min_separation_d == 1.01 and s.friction.spring == "accumulated"
+
+
+def test_validate_checks_a_matrix_run_by_run(tmp_path, capsys):
+    """validate of a matrix said 'base/set/axes/zip: unknown key' (it read it as a scene); it
+    checks every run as sweep does, and names the run at fault."""
+    base = tmp_path / "base.toml"
+    base.write_text('[system]\nn_particles = 300\n')
+    good = tmp_path / "m.toml"
+    good.write_text('name = "m"\nbase = "base.toml"\n[set]\n"field.H_kA_per_m" = 171.0\n'
+                    '[axes]\n"friction.mu" = [0.5, 2.5]\n"system.seed" = [1, 2]\n')
+    assert main(["validate", str(good)]) == 0
+    out = capsys.readouterr().out
+    assert "valid matrix of 4 runs" in out
+    bad = tmp_path / "bad.toml"
+    bad.write_text('name = "b"\nbase = "base.toml"\n[axes]\n"friction.mu" = [0.5, -1.0]\n')
+    assert main(["validate", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "unknown key" not in err and "friction.mu" in err, err

@@ -31,6 +31,8 @@ from mrlammps.record.run_record import (
     read_structure_summary,
     read_timeseries,
 )
+from mrlammps.scene.load import load_scene
+from mrlammps.scene.schema import PRESETS
 from mrlammps.scene.tomlio import dotted_fields
 
 # Scene fields: (short symbol for legends and captions, words for an axis, unit).
@@ -75,16 +77,12 @@ NOT_CONDITIONS = ("name", "system.seed", "run.dump_frames", "run.sample_every_st
 
 @functools.lru_cache(maxsize=1)
 def _default_scene_fields() -> dict[str, Any]:
-    from mrlammps.scene.load import load_scene  # noqa: PLC0415 (the default scene: read once, when a caption needs it)
-
     return dotted_fields(load_scene().resolved())
 
 
 def _reference_value(name: str, conditions: dict[str, Any]) -> Any:
     """What a field is when a scene does not set it: the preset's value for a material field
     of a preset the conditions name, else the default scene's."""
-    from mrlammps.scene.schema import PRESETS  # noqa: PLC0415
-
     section, _, key = name.partition(".")
     preset = PRESETS.get(conditions.get("material.preset"), {})
     if section == "material" and key in preset:

@@ -53,7 +53,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_oscillatory_parser(sub)
     add_flowcurve_parser(sub)
 
-    p = sub.add_parser("validate", help="check a scene file; list every problem",
+    p = sub.add_parser("validate", help="check a scene file (list every problem) or a matrix (every run)",
                        epilog="example:\n  mrlammps validate scene.toml --set system.volume_fraction=0.2")
     add_scene_arguments(p)
     p.set_defaults(func=cmd_validate)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+import tomllib
+
 from mrlammps.analyses.plots import plot_stages
 from mrlammps.cli.common import (
     UsageError,
@@ -34,9 +36,29 @@ from mrlammps.record.report import report
 from mrlammps.record.rundir import claim_files, clear_run_dir, run_dir_lock
 from mrlammps.scene.load import SceneError
 from mrlammps.simulate import check_continuation, continue_run, prepare, run_scene
+from mrlammps.studies.matrix import expand, load_matrix
+from mrlammps.studies.sweep import check_runs
+
+MATRIX_KEYS = {"base", "set", "axes", "zip"}  # a matrix's top-level keys: no scene has them
+
+
+def _is_matrix(path: str | None) -> bool:
+    try:
+        return bool(path) and bool(MATRIX_KEYS & set(tomllib.loads(Path(path).read_text())))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return False  # the scene loader says what is wrong with the file
 
 
 def cmd_validate(args) -> int:
+    if _is_matrix(args.scene):  # a condition matrix: every run it expands to, as sweep checks them
+        if args.overrides:
+            raise UsageError("--set applies to a scene; a matrix sets its fields in [set] and [axes]")
+        matrix = load_matrix(args.scene)
+        specs = expand(matrix)
+        check_runs(matrix, specs)
+        print(f"{args.scene}: a valid matrix of {len(specs)} runs (every one checked as `run` would; "
+              "`mrlammps sweep ... --dry-run` lists them with their cost)")
+        return 0
     scene = load_scene_args(args)
     # what no deck can run, and sampling too short for an error bar: refused by `run` before LAMMPS starts
     problems = deck_problems(scene) or sampling_problems(scene)

@@ -318,6 +318,24 @@ def _jobs_and_ranks(todo: list[RunSpec], jobs: int | None, ranks: int | None, sc
 FIELD_AXIS = "field.H_kA_per_m"
 
 
+def check_runs(matrix: Matrix, specs: list[RunSpec]) -> None:
+    """What `run` refuses of a scene before LAMMPS starts, for every run of a matrix, and a
+    field axis that changes nothing: MatrixError naming the first run at fault."""
+    field_blind = []
+    for spec in specs:  # what `run` refuses before LAMMPS starts is bad input here too, before anything is written
+        scene = scene_from_dict(spec.scene_data)
+        problems = deck_problems(scene) or sampling_problems(scene)
+        if problems:
+            raise MatrixError(f"[{spec.label}] {problems[0]}")
+        field_blind.append(scene.field.magnetization == "saturated" and not scene.field.mutual_induction)
+    if FIELD_AXIS in matrix.axis_fields and specs and all(field_blind):
+        raise MatrixError(
+            f"{FIELD_AXIS} is an axis, but under field.magnetization = 'saturated' (moments Ms V_p at any field) "
+            "without field.mutual_induction the runs would be the same at every field: set a law that follows the "
+            "field (e.g. \"field.magnetization\" = \"frohlich-kennelly\" with field.initial_susceptibility, or "
+            "\"langevin\") or drop the axis")
+
+
 def run_sweep(
     matrix_path: str | Path | Matrix,
     sweep_dir: str | Path,
@@ -353,19 +371,7 @@ def run_sweep(
             problem = rank_count_problem(scene_from_dict(spec.scene_data), ranks, cores)
             if problem:  # above the cores: the same for every run; a rank's share of the box: this run's
                 raise MatrixError(problem if cores is not None and ranks > cores else f"{problem} [{spec.label}]")
-    field_blind = []
-    for spec in specs:  # what `run` refuses before LAMMPS starts is bad input here too, before anything is written
-        scene = scene_from_dict(spec.scene_data)
-        problems = deck_problems(scene) or sampling_problems(scene)
-        if problems:
-            raise MatrixError(f"[{spec.label}] {problems[0]}")
-        field_blind.append(scene.field.magnetization == "saturated" and not scene.field.mutual_induction)
-    if FIELD_AXIS in matrix.axis_fields and specs and all(field_blind):
-        raise MatrixError(
-            f"{FIELD_AXIS} is an axis, but under field.magnetization = 'saturated' (moments Ms V_p at any field) "
-            "without field.mutual_induction the runs would be the same at every field: set a law that follows the "
-            "field (e.g. \"field.magnetization\" = \"frohlich-kennelly\" with field.initial_susceptibility, or "
-            "\"langevin\") or drop the axis")
+    check_runs(matrix, specs)
     sweep_dir = Path(sweep_dir)
     if not (sweep_dir / MANIFEST).exists() and holds_run(sweep_dir):  # before anything is written
         raise MatrixError(f"{sweep_dir} holds a run (not a sweep): a sweep goes in a directory of its own; "
