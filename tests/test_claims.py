@@ -407,3 +407,13 @@ def test_the_optimum_figure_states_the_model_and_law_of_its_runs(tmp_path):
     for part in ("model default", "frohlich-kennelly law chi0 = 10.5", "rotation overdamped", "no normal-force cap",
                  "no mutual induction"):
         assert part in text, text
+
+
+def test_claims_7_8_say_when_their_averaging_windows_drift():
+    """Claims 1-2 said how many of their windows drift; 7-8 did not, though the literal preset's
+    runs at Ms = 366 kA/m rise 4x over their window (a mean that depends on the window)."""
+    rows = [{"friction.mu": mu, "shear.rate_per_s": rate, "system.seed": s, "status": "completed",
+             "tau_plate_total_Pa": 100.0 + 10 * mu + s, "tau_plate_total_Pa_stationary": not (mu == 2.5 and s == 1)}
+            for rate in (60.0, 100.0) for mu in (0.5, 2.5, 3.75) for s in (1, 2, 3)]
+    decision = claims.claim_optimum_shift(pd.DataFrame(rows), claims.RATE, "plate", True)
+    assert "2 of 18 averaging windows drift" in decision.evidence, decision.evidence

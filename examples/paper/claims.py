@@ -582,18 +582,19 @@ def claim_optimum_shift(table: pd.DataFrame, by: str, component: str, same: bool
             f"vertex, {by} {a:g} -> {b:g}, by a bootstrap over seeds: "
             + ("equivalent within the margin (90 %)" if same else "reproduced if its 95 % upper bound < 0"))
     margin = f"±{SHIFT_MARGIN:g} in mu" if same else "move < 0"
+    drift = drift_note(table, column(component))  # a mean over a drifting window depends on the window
     if not any(exists.values()):
         return Decision("inconclusive (no optimum at either value: none to move)", test, margin, "no optimum",
-                        "; ".join(texts), seeds)
+                        "; ".join(texts) + drift, seeds)
     if not all(exists.values()):
         # an optimum not shown is no move; one curve shown to rise to an end of the grid beside an
         # optimum of the other is one (the optimum left the grid)
         left_grid = [v for v, e in exists.items() if not e and _rises_to_an_end(curves[v])]
         if same and left_grid:
             return Decision("refuted (an optimum at one value, a rise to the end of the grid at the other)", test,
-                            margin, "optimum left the grid", "; ".join(texts), seeds)
+                            margin, "optimum left the grid", "; ".join(texts) + drift, seeds)
         return Decision("inconclusive (an optimum shown at one value only)", test, margin,
-                        "optimum at one value only", "; ".join(texts), seeds)
+                        "optimum at one value only", "; ".join(texts) + drift, seeds)
     (ca, cb) = curves[a], curves[b]
     shift, share = optimum_shift(list(ca), list(ca.values()), list(cb), list(cb.values()),
                                  level=EQUIVALENCE_LEVEL if same else EFFECT_LEVEL)
@@ -606,7 +607,7 @@ def claim_optimum_shift(table: pd.DataFrame, by: str, component: str, same: bool
     else:
         verdict = "reproduced" if shift.upper < 0 else "refuted" if shift.lower >= 0 else "inconclusive"
     return Decision(verdict, test, margin, f"move {shift.estimate:+.3g} [{shift.lower:+.3g}, {shift.upper:+.3g}]",
-                    "; ".join(texts), seeds)
+                    "; ".join(texts) + drift, seeds)
 
 
 # ---------------------------------------------------------------------------------------------
