@@ -407,6 +407,10 @@ def test_the_optimum_figure_states_the_model_and_law_of_its_runs(tmp_path):
     for part in ("model default", "frohlich-kennelly law chi0 = 10.5", "rotation overdamped", "no normal-force cap",
                  "no mutual induction"):
         assert part in text, text
+    mixed = figures.claims.load(str(RESULTS / "rate_phi_results.csv"))
+    mixed.loc[mixed.index[0], claims.CAP] = 10.0  # one capped run among uncapped ones: neither value is the caption's
+    text = figures.conditions_of(mixed)
+    assert "the normal-force cap varies" in text and "cap 10" not in text, text
 
 
 def test_claims_7_8_say_when_their_averaging_windows_drift():
@@ -417,3 +421,5 @@ def test_claims_7_8_say_when_their_averaging_windows_drift():
             for rate in (60.0, 100.0) for mu in (0.5, 2.5, 3.75) for s in (1, 2, 3)]
     decision = claims.claim_optimum_shift(pd.DataFrame(rows), claims.RATE, "plate", True)
     assert "2 of 18 averaging windows drift" in decision.evidence, decision.evidence
+    unmeasured = pd.DataFrame(rows).assign(tau_plate_total_Pa_stationary=float("nan"))  # not measured: no drift
+    assert "drift" not in claims.claim_optimum_shift(unmeasured, claims.RATE, "plate", True).evidence

@@ -298,3 +298,24 @@ def test_a_time_series_figure_states_its_conditions_and_names_a_single_run_by_th
     assert "mu = 2.5" in legend and key not in " ".join(legend), legend
     caption = " ".join(t.get_text() for t in fig.texts)
     assert "N = 300" in caption and "c_cap = 10" in caption, caption
+    assert main(["plot", str(sweep), "--timeseries", key + "/", "-o", str(tmp_path / "t.png")]) == 0  # as completed
+    assert main(["plot", str(sweep), "--timeseries", ".", "-o", str(tmp_path / "t.png")]) == 2
+
+
+def test_caption_conditions_state_numpy_values_and_skip_nan():
+    """Values from the results table are numpy scalars (np.bool_, np.int64): the caption left
+    out field.mutual_induction = true and dipole.every_steps = 5, and a NaN read from a CSV
+    (a field left unset) was stated as a departure."""
+    from mrlammps.analyses.plots import caption_conditions
+
+    shown = caption_conditions({"field.mutual_induction": np.True_, "dipole.every_steps": np.int64(5),
+                                "field.initial_susceptibility": float("nan"), "system.n_particles": np.int64(400)})
+    assert shown.get("field.mutual_induction") is True and shown.get("dipole.every_steps") == 5, shown
+    assert "field.initial_susceptibility" not in shown and shown["system.n_particles"] == 400
+    staged = caption_conditions({"stages": [{"duration_s": 0.01}, {"duration_s": 0.02, "H_kA_per_m": 0.0}],
+                                 "system.box_aspect": [1.0, 1.0, 2.0]})
+    assert "stages" in staged and "system.box_aspect" in staged, staged
+    from mrlammps.analyses.plots import condition
+
+    assert condition("stages", staged["stages"]).startswith("2 stages"), condition("stages", staged["stages"])
+    assert condition("system.box_aspect", staged["system.box_aspect"]) == "box aspect = 1:1:2"

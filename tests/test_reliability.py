@@ -618,4 +618,17 @@ def test_compare_with_a_failed_reference_run_names_it_instead_of_an_empty_table(
     assert main(["compare", str(bad), str(dumped_run), "-o", str(tmp_path / "c.png")]) == 0
     out = capsys.readouterr().out
     assert "Empty DataFrame" not in out and "Columns: []" not in out
-    assert "no steady-state values" in out and "run_0" in out
+    assert "run_0" in out and "has no steady-state values" in out and "in any run" not in out
+    assert "tau_plate_total_Pa" in out  # the other run's observables are listed
+
+
+def test_analyze_of_a_sweep_says_where_g_r_was_not_computed(tmp_path, capsys):
+    """analyze of a single run said so; analyze of a sweep did not."""
+    matrix = tmp_path / "m.toml"
+    matrix.write_text('name = "small"\n[set]\n' + "".join(
+        f'"{k}" = {v}\n' for k, v in (item.split("=") for item in SMALL_BOX)) + '[axes]\n"friction.mu" = [0.5]\n')
+    assert main(["sweep", str(matrix), "-o", str(tmp_path / "s"), "--quiet"]) == 0
+    capsys.readouterr()
+    assert main(["analyze", str(tmp_path / "s")]) == 0
+    out = capsys.readouterr().out
+    assert "note:" in out and "g(r) not computed" in out and "half the box" in out, out

@@ -184,3 +184,8 @@ def test_validate_checks_a_matrix_run_by_run(tmp_path, capsys):
     assert main(["validate", str(bad)]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err and "unknown key" not in err and "friction.mu" in err, err
+    short = tmp_path / "short.toml"  # what no deck can run, in every run: one line naming the first and the count
+    short.write_text('name = "s"\nbase = "base.toml"\n[set]\n"run.time_s" = 1e-9\n[axes]\n"friction.mu" = [0.5, 1.0]\n')
+    assert main(["validate", str(short)]) == 2
+    err = capsys.readouterr().err
+    assert "shorter than one time step" in err and "(and 1 more run(s))" in err and len(err.strip().splitlines()) == 1

@@ -289,7 +289,8 @@ def drift_note(table: pd.DataFrame, y: str) -> str:
     col = f"{y}_stationary"
     if col not in table.columns or not len(table):
         return ""
-    drifting = ~table[col].astype(str).str.lower().isin(["true", "1"])
+    # only a window measured and found drifting counts (NaN: not measured, as in the figures)
+    drifting = table[col].astype(str).str.lower().isin(["false", "0", "0.0"])
     return f" [{int(drifting.sum())} of {len(table)} averaging windows drift]" if drifting.any() else ""
 
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import difflib
 import functools
+import math
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -65,6 +66,7 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "kinetics.normal_force_cap": ("c_cap", "normal-force cap c_cap", ""),
     "kinetics.mindlin_stiffness": ("k_t", "Mindlin stiffness", ""),
     "kinetics.rotational_drag_factor": ("rotational drag", "rotational drag / Stokes drag", ""),
+    "system.box_aspect": ("box aspect", "box aspect ratio", ""),
 }
 # The conditions every caption states when they are fixed (in this order).
 CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "shear.rate_per_s", "field.H_kA_per_m",
@@ -98,8 +100,14 @@ def caption_conditions(conditions: dict[str, Any], skip=(), first=CAPTION_FIELDS
     single-valued field whose value is not the default scene's (a 3 d cut-off, the cap,
     mutual induction change what the figure shows), bookkeeping fields (NOT_CONDITIONS) and
     ``skip`` left out."""
+    conditions = {k: _plain(v) for k, v in conditions.items()}
+
     def departs(name: str, value: Any) -> bool:
-        if name in first or name in NOT_CONDITIONS or not isinstance(value, (str, int, float, bool)):
+        if name in first or name in NOT_CONDITIONS or value is None:  # None: unset, as in the default
+            return False
+        if isinstance(value, list):  # the stages of a staged run, a box's aspect: stated when given
+            return bool(value) and name in LIST_CONDITIONS
+        if not isinstance(value, (str, int, float, bool)):
             return False
         ref = _reference_value(name, conditions)
         if isinstance(value, (int, float)) and isinstance(ref, (int, float)) and not isinstance(value, bool):
@@ -108,6 +116,29 @@ def caption_conditions(conditions: dict[str, Any], skip=(), first=CAPTION_FIELDS
 
     names = [k for k in first if k in conditions] + [k for k, v in conditions.items() if departs(k, v)]
     return {k: conditions[k] for k in names if k not in skip}
+
+
+# List-valued fields a caption states when a scene gives them.
+LIST_CONDITIONS = ("stages", "system.box_aspect")
+
+
+def _plain(value: Any) -> Any:
+    """A value as the scene file has it: numpy scalars (a results table's) as Python ones, a
+    NaN (a field the table leaves empty) as None."""
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
+
+
+def _stages_text(stages: list[dict]) -> str:
+    """'3 stages (H 171/0/171 kA/m, rate base/base/0 1/s)': each stage's field and rate, 'base'
+    where a stage keeps the scene's."""
+    def seq(key: str) -> str:
+        return "/".join("base" if st.get(key) is None else f"{st[key]:g}" for st in stages)
+
+    return f"{len(stages)} stages (H {seq('H_kA_per_m')} kA/m, rate {seq('rate_per_s')} 1/s)"
 
 
 # Results columns; tau_<kind>_<part>_Pa and the unit suffixes are handled in ``label``.
@@ -178,6 +209,10 @@ def _fmt(v: Any) -> str:
 def condition(name: str, value: Any) -> str:
     """'H = 34 kA/m', 'law = saturated': one field and its value, short ('unset' for a field
     the scene leaves to its default rule, never Python's None)."""
+    if name == "stages" and isinstance(value, list):
+        return _stages_text(value)
+    if isinstance(value, list):
+        value = ":".join(_fmt(v) for v in value)
     short, _, unit = FIELDS.get(name, (name, name, ""))
     if value is None or (isinstance(value, float) and np.isnan(value)):
         return f"{short} unset"
@@ -536,8 +571,8 @@ def plot_rdfs(run_dirs: list[str | Path], out_png: str | Path,
     labels = labels or run_labels(run_dirs)
     curves, notes = [], []
     for k, run_dir in enumerate(run_dirs):
-        summary = read_structure_summary(run_dir)
-        g = summary["g_r"]
+        summary = read_structure_summary(run_dir) or {}
+        g = summary.get("g_r", {})  # {} when no frame was analysed
         times = [key for key in g if key != "r_d"]
         if not times:  # the box was too small for its range (the summary says so)
             notes.append(f"{labels[k]}: {summary.get('g_r_note', 'no g(r) in its structure summary')}")

@@ -865,8 +865,11 @@ def _plot_structure(path: Path, df: pd.DataFrame, edges, g_frames, g_note: str |
     a.set_ylabel("g(r)")
     if g_frames:
         a.legend()
-    if g_note:  # an empty panel says why it is empty
-        a.text(0.5, 0.5, textwrap.fill(g_note, 48), transform=a.transAxes, ha="center", va="center", fontsize=8)
+    if g_note:  # an empty panel says why it is empty; beside curves, in a corner under them
+        if g_frames:
+            a.text(0.98, 0.02, textwrap.fill(g_note, 60), transform=a.transAxes, ha="right", va="bottom", fontsize=6)
+        else:
+            a.text(0.5, 0.5, textwrap.fill(g_note, 48), transform=a.transAxes, ha="center", va="center", fontsize=8)
     t_ms = df["time_s"] * 1e3
     for name in CLASSES:
         b.plot(t_ms, df[f"frac_{name}"], marker=".", label=name, color=CLASS_COLORS[name])

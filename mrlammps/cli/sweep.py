@@ -70,10 +70,11 @@ def _sweep_labels(table, keys: list[str]) -> list[str] | None:
     """Runs of a sweep named by the fields that vary over the whole sweep (one run alone has
     nothing that differs from the others drawn with it); None for a sweep of one condition."""
     fields = differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
-    if not fields:
-        return None
     rows = table.set_index("key")
-    return label_rows([rows.loc[k].to_dict() for k in keys], fields)
+    if not fields or any(k not in rows.index for k in keys):  # a run the table does not list: run_labels
+        return None
+    labels = label_rows([rows.loc[k].to_dict() for k in keys], fields)
+    return labels if len(set(labels)) == len(labels) else None  # the same conditions twice: run_labels tells them apart
 
 
 def _results_warnings(table) -> list[str]:
@@ -123,11 +124,12 @@ def cmd_plot(args) -> int:
         raise UsageError(f"--average {args.x} is the x axis: a field is either along x or averaged")
     if args.timeseries:
         out = Path(args.output or sweep_dir / "timeseries.png")
-        dirs = [sweep_dir / RUNS / key for key in args.timeseries]
-        missing = [k for k, d in zip(args.timeseries, dirs) if not d.is_dir()]
+        keys = [Path(key).name for key in args.timeseries]  # 'KEY/' as a shell completes it
+        dirs = [sweep_dir / RUNS / key for key in keys]
+        missing = [k for k, d in zip(args.timeseries, dirs) if not d.is_dir() or not Path(k).name]
         if missing:
             raise UsageError(f"{sweep_dir}: no run {missing[0]!r} (the keys are in `mrlammps results {sweep_dir}`)")
-        plot_timeseries(dirs, out, column=args.y, labels=_sweep_labels(collect(sweep_dir), args.timeseries))
+        plot_timeseries(dirs, out, column=args.y, labels=_sweep_labels(collect(sweep_dir), keys))
     else:
         if not args.x:
             print("error: give --x FIELD (an axis of the sweep) or --timeseries KEY ...", file=sys.stderr)

@@ -42,5 +42,7 @@ def analyze_sweep(sweep_dir: str | Path, *, redo: bool = False, verbose: bool = 
         analysed += 1
         if analysis.dump_note:
             notes.append(analysis.dump_note)
+        if analysis.g_r_note:
+            notes.append(f"{run_dir.name}: {analysis.g_r_note}")
     write_results(sweep_dir)
     return SweepAnalysis(analysed=analysed, kept=kept, notes=tuple(notes))

@@ -322,12 +322,20 @@ def check_runs(matrix: Matrix, specs: list[RunSpec]) -> None:
     """What `run` refuses of a scene before LAMMPS starts, for every run of a matrix, and a
     field axis that changes nothing: MatrixError naming the first run at fault."""
     field_blind = []
+    found: dict[str, list[str]] = {}  # each problem with the runs that have it
     for spec in specs:  # what `run` refuses before LAMMPS starts is bad input here too, before anything is written
         scene = scene_from_dict(spec.scene_data)
-        problems = deck_problems(scene) or sampling_problems(scene)
-        if problems:
-            raise MatrixError(f"[{spec.label}] {problems[0]}")
+        for problem in deck_problems(scene) or sampling_problems(scene):
+            found.setdefault(problem, []).append(spec.label)
         field_blind.append(scene.field.magnetization == "saturated" and not scene.field.mutual_induction)
+    if len(found) == 1:
+        ((problem, labels),) = found.items()
+        more = f" (and {len(labels) - 1} more run(s))" if len(labels) > 1 else ""
+        raise MatrixError(f"[{labels[0]}]{more} {problem}")
+    if found:
+        lines = [f"  - [{labels[0]}]" + (f" (and {len(labels) - 1} more run(s))" if len(labels) > 1 else "")
+                 + f" {problem}" for problem, labels in found.items()]
+        raise MatrixError(f"{len(found)} problems:\n" + "\n".join(lines))
     if FIELD_AXIS in matrix.axis_fields and specs and all(field_blind):
         raise MatrixError(
             f"{FIELD_AXIS} is an axis, but under field.magnetization = 'saturated' (moments Ms V_p at any field) "

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import importlib.util
+import math
 import textwrap
 from pathlib import Path
 
@@ -114,26 +115,40 @@ def optimum(args) -> None:
 
 def conditions_of(table: pd.DataFrame) -> str:
     """The model and the fixed conditions of a loaded table, read from it (the literal preset's
-    runs are not the default model's: a fixed caption named the wrong law)."""
+    runs are not the default model's: a fixed caption named the wrong law). A condition that
+    differs between the rows says so ("cap varies"), never one of its values."""
     def one(column: str):
-        values = table[column].dropna().unique() if column in table.columns else []
-        return values[0] if len(values) == 1 else None
+        if column not in table.columns:
+            return ABSENT
+        values = {None if isinstance(v, float) and math.isnan(v) else v for v in table[column].tolist()}
+        return values.pop() if len(values) == 1 else VARIES
 
     parts = [f"model {', '.join(sorted(table['model'].unique()))}"]
-    for column, text in ((claims.N_PARTICLES, "N = {:g}"), (claims.MS, "Ms = {:g} kA/m"), (H, "H = {:g} kA/m")):
-        value = one(column)
-        if value is not None:
-            parts.append(text.format(value / 1e3 if column == claims.MS else value))
+    for column, text in ((claims.N_PARTICLES, "N = {:g}"), ("material.diameter_m", "d = {:g} nm"),
+                         (claims.MS, "Ms = {:g} kA/m"), (H, "H = {:g} kA/m")):
+        value, scale = one(column), (1e-3 if column == claims.MS else 1e9 if column == "material.diameter_m" else 1)
+        if value is VARIES:
+            parts.append(text.split(" =")[0] + " varies")
+        elif value is not ABSENT and value is not None:
+            parts.append(text.format(value * scale))
     law, chi0 = one(claims.LAW), one(claims.CHI0)
-    if law is not None:
-        parts.append(f"{law} law" + (f" chi0 = {chi0:g}" if law == "frohlich-kennelly" and chi0 is not None else ""))
+    if law is VARIES:
+        parts.append("the law varies")
+    elif law not in (ABSENT, None):
+        parts.append(f"{law} law" + (f" chi0 = {chi0:g}" if law == "frohlich-kennelly" and isinstance(chi0, float) else ""))
     rotation, cap, induction = one(claims.ROTATION), one(claims.CAP), one(claims.INDUCTION)
-    if rotation is not None:
-        parts.append(f"rotation {rotation}")
-    parts.append(f"normal-force cap {cap:g}" if cap is not None and cap == cap else "no normal-force cap")
-    if induction is not None:
-        parts.append("mutual induction" if str(induction).lower() in ("true", "1") else "no mutual induction")
+    if rotation is not ABSENT:
+        parts.append("rotation varies" if rotation is VARIES else f"rotation {rotation}")
+    if cap is not ABSENT:
+        parts.append("the normal-force cap varies" if cap is VARIES
+                     else "no normal-force cap" if cap is None else f"normal-force cap {cap:g}")
+    if induction is not ABSENT:
+        parts.append("mutual induction varies" if induction is VARIES else
+                     "mutual induction" if str(induction).lower() in ("true", "1") else "no mutual induction")
     return ", ".join(parts)
+
+
+ABSENT, VARIES = object(), object()
 
 
 def strain(args) -> None:
