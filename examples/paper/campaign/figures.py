@@ -109,8 +109,10 @@ def optimum(args) -> None:
         for ax in axes[:, col]:
             ax.axvspan(2.0, 2.75, color="0.9", zorder=0, label="the paper's optimum, 2-2.75" if ax is axes[0, col] else None)
             ax.legend(fontsize=7)
+    seeds = pd.concat([by_rate, by_phi]).groupby([MU, "shear.rate_per_s", "system.volume_fraction"])["system.seed"]
+    errors = ERRORS if seeds.nunique().min() > 1 else "one seed per point: no error bars (a between-seed error needs 2)"
     _finish(fig, args.out, f"{conditions_of(pd.concat([by_rate, by_phi]))}, strain 5 (60 1/s: 83.3 ms), "
-                           f"averaged over the second half; {ERRORS}")
+                           f"averaged over the second half; {errors}")
 
 
 def conditions_of(table: pd.DataFrame) -> str:
