@@ -47,6 +47,7 @@ import pandas as pd
 from scipy import stats
 
 from mrlammps import load_run
+from mrlammps.record.results import window_drifts
 from mrlammps.scene.load import read_scene_dict, resolve_scene_paths, scene_from_dict
 from mrlammps.studies.matrix import load_matrix
 from mrlammps.studies.verdicts import (
@@ -289,8 +290,7 @@ def drift_note(table: pd.DataFrame, y: str) -> str:
     col = f"{y}_stationary"
     if col not in table.columns or not len(table):
         return ""
-    # only a window measured and found drifting counts (NaN: not measured, as in the figures)
-    drifting = table[col].astype(str).str.lower().isin(["false", "0", "0.0"])
+    drifting = window_drifts(table[col])  # only a window measured and found drifting (NaN: not measured)
     return f" [{int(drifting.sum())} of {len(table)} averaging windows drift]" if drifting.any() else ""
 
 

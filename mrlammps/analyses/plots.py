@@ -27,6 +27,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
+from mrlammps.record.results import window_drifts
 from mrlammps.record.run_record import (
     RunRecord,
     read_structure_summary,
@@ -385,7 +386,7 @@ def _curve_points(cdata: pd.DataFrame, x: str, y: str, has_sem: bool, kinds: set
 def _drifts(rows: pd.DataFrame, y: str) -> bool:
     """Whether a run of ``rows`` is flagged not stationary in ``y`` (NaN: not measured)."""
     col = f"{y}_stationary"
-    return col in rows.columns and bool(rows[col].map(lambda v: v is False or str(v).lower() == "false").any())
+    return col in rows.columns and bool(window_drifts(rows[col]).any())
 
 
 def _error_bar_text(kinds: set) -> str:

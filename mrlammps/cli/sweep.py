@@ -19,6 +19,7 @@ from mrlammps.analyses.plots import (
 )
 from mrlammps.cli.common import UsageError, failure_note, run_summary
 from mrlammps.deck.cost import format_duration
+from mrlammps.record.results import window_drifts
 from mrlammps.studies.compare import (
     CompareError,
     compare_dumps,
@@ -66,10 +67,16 @@ def _results_text(table) -> str:
     return "\n".join([text, *_results_warnings(table)])
 
 
+def _sweep_fields(table) -> list[str]:
+    """The fields that vary over the whole sweep, pending runs included: while one run is done
+    nothing varies between the done ones."""
+    return differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
+
+
 def _sweep_labels(table, keys: list[str]) -> list[str] | None:
     """Runs of a sweep named by the fields that vary over the whole sweep (one run alone has
     nothing that differs from the others drawn with it); None for a sweep of one condition."""
-    fields = differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
+    fields = _sweep_fields(table)
     rows = table.set_index("key")
     if not fields or any(k not in rows.index for k in keys):  # a run the table does not list: run_labels
         return None
@@ -79,18 +86,17 @@ def _sweep_labels(table, keys: list[str]) -> list[str] | None:
 
 def _results_warnings(table) -> list[str]:
     """Loud lines for runs whose headline window drifts or holds < 10 independent samples,
-    each run named by its conditions (the fields that vary in the sweep, pending runs included:
-    while one run is done nothing varies between the done ones), not its key."""
+    each run named by its conditions (``_sweep_fields``), not its key."""
     lines = []
     done = table[table["status"] == "completed"] if "status" in table else table
-    fields = differing_fields(table[[c for c in table.columns if "." in c]].to_dict("records"))
+    fields = _sweep_fields(table)
 
     def names(rows) -> str:
         return "; ".join(label_rows(rows.to_dict("records"), fields)) if fields else ", ".join(rows["key"])
 
     col = "tau_plate_total_Pa"
     if f"{col}_stationary" in done:
-        drifting = done[done[f"{col}_stationary"] == False]  # noqa: E712  (NaN: not measured)
+        drifting = done[window_drifts(done[f"{col}_stationary"])]
         if len(drifting):
             lines.append(f"WARNING: {len(drifting)} run(s) not stationary over the averaging window "
                          f"({col} drifts; the mean is not a steady-state value): {names(drifting)}")

@@ -26,6 +26,13 @@ HEADLINE = "tau_plate_total_Pa"
 NOT_OBSERVABLES = ("step", "time_s", "strain", "dt_s", "stage", "H_kA_per_m", "control_gain")  # staged, controlled runs
 
 
+def window_drifts(stationary: pd.Series) -> pd.Series:
+    """Per run, whether its averaging window was measured and found drifting, from a results
+    table's ``<observable>_stationary`` column (bools, or their text read back from a CSV);
+    NaN (not measured) is not drift."""
+    return stationary.map(lambda v: v is False or str(v).lower() in ("false", "0", "0.0")).astype(bool)
+
+
 def steady_state(frame: pd.DataFrame, start_s: float) -> dict[str, dict[str, Any]]:
     """Per observable over time >= start_s: mean, sem, ci95_halfwidth, n_eff, tau_int
     (samples), n_samples, trustworthy (n_eff >= 10), stationary and drift_per_window
