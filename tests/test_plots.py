@@ -222,6 +222,15 @@ def test_a_label_never_shows_pythons_none():
     assert condition("friction.mu", 2.5).endswith("2.5")
 
 
+def test_a_caption_states_magnetization_in_ka_per_m():
+    """A caption of the literal preset's runs read 'Ms = 366000 A/m' beside 'H = 171 kA/m': a
+    magnetization is stated in the unit of the field's strength."""
+    from mrlammps.analyses.plots import condition
+
+    assert condition("material.saturation_magnetization_A_per_m", 366000.0) == "Ms = 366 kA/m"
+    assert condition("material.saturation_magnetization_A_per_m", 1.6e6) == "Ms = 1600 kA/m"
+
+
 def test_a_caption_states_every_field_that_is_not_the_default_scene_s():
     """review9: a sweep run with a 3 d dipole cut-off, the normal-force cap and mutual
     induction had a caption that listed none of them (only a fixed list of fields)."""

@@ -69,6 +69,9 @@ FIELDS: dict[str, tuple[str, str, str]] = {
     "kinetics.rotational_drag_factor": ("rotational drag", "rotational drag / Stokes drag", ""),
     "system.box_aspect": ("box aspect", "box aspect ratio", ""),
 }
+# Fields a caption states in another unit than the scene's (a magnetization beside the field's
+# strength in kA/m): (factor, unit). Axis labels keep the scene's unit, as their data do.
+CAPTION_UNITS: dict[str, tuple[float, str]] = {"material.saturation_magnetization_A_per_m": (1e-3, "kA/m")}
 # The conditions every caption states when they are fixed (in this order).
 CAPTION_FIELDS = ("system.n_particles", "system.volume_fraction", "shear.rate_per_s", "field.H_kA_per_m",
                   "field.magnetization", "friction.mu", "friction.spring", "kinetics.rotation", "dipole.style",
@@ -217,6 +220,9 @@ def condition(name: str, value: Any) -> str:
     short, _, unit = FIELDS.get(name, (name, name, ""))
     if value is None or (isinstance(value, float) and np.isnan(value)):
         return f"{short} unset"
+    if name in CAPTION_UNITS and isinstance(value, (int, float, np.integer, np.floating)) and not isinstance(value, bool):
+        factor, unit = CAPTION_UNITS[name]
+        value = value * factor
     return f"{short} = {_fmt(value)}" + (f" {unit}" if unit else "")
 
 
@@ -558,7 +564,7 @@ def plot_stages(run_dir: str | Path, out_png: str | Path, kind: str = "plate") -
     ax.legend(fontsize=7, loc="lower right")
     scene = record.scene
     caption = (f"N = {scene.system.n_particles}, phi = {scene.system.volume_fraction:g}, mu = {scene.friction.mu:g}, "
-               f"d = {scene.material.diameter_m:g} m, Ms = {scene.material.saturation_magnetization_A_per_m:g} A/m "
+               f"d = {scene.material.diameter_m:g} m, Ms = {scene.material.saturation_magnetization_A_per_m / 1e3:g} kA/m "
                f"({scene.field.magnetization}), eta = {scene.fluid.viscosity_Pa_s:g} Pa s, rotation "
                f"{scene.kinetics.rotation}; seed {scene.system.seed}")
     fig.text(0.01, 0.01, caption, fontsize=7, ha="left", va="bottom")
