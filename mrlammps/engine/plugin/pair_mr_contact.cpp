@@ -865,10 +865,13 @@ void PairMrContact::init_style()
   double onerad = 0.0;
   for (int i = 0; i < atom->nlocal; i++) onerad = MAX(onerad, atom->radius[i]);
   MPI_Allreduce(&onerad, &maxrad, 1, MPI_DOUBLE, MPI_MAX, world);
-  // A plain half list to the largest contact distance 2 maxrad (+ skin): LAMMPS trims it from
-  // the longer list of another sub-style (pair mr/dipole's 4 d) instead of binning the atoms
-  // once more for a size list; pairs of smaller spheres are in it too, and the pair loop
-  // skips those not touching. Without atoms yet: the size list (radius_i + radius_j + skin).
+  // A plain half list to the largest contact distance 2 maxrad (+ skin), no second binning for
+  // a size list. This LAMMPS (2025.7.22) drops the custom cut-off of the shortest trimmed list
+  // of a hybrid pair, so beside van der Waals' 1.5 d table the request gets a copy of pair
+  // mr/dipole's 4 d list (the log's "copy from (1)"): the history fix trims it to the touching
+  // candidates after every build (the slots above), and the pair loop walks those only. Forcing
+  // LAMMPS's own trim (a second, shorter occasional request absorbs the loss) was measured at
+  // 0.99-1.00x (bench/README.md): not done. Without atoms yet: the size list.
   if (maxrad > 0.0)
     neighbor->add_request(this)->set_cutoff(2.0 * maxrad);
   else
