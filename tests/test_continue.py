@@ -99,6 +99,28 @@ def test_an_interrupted_run_continued_to_its_end_is_the_uninterrupted_run(tmp_pa
     assert_same_series(whole.timeseries, continued.timeseries)
 
 
+def test_an_interrupted_run_says_where_it_stopped_and_how_to_go_on(tmp_path, capsys):
+    """`mrlammps run` of an interrupted run printed "interrupted" and its step count, but not
+    where it stopped nor that a checkpoint keeps it: the report names the time reached, the
+    planned end and the command that goes on, and that command does."""
+    import shlex
+
+    from mrlammps.record.report import report
+
+    planned = scene([], INTERVALS, 0)
+    out = tmp_path / "a run"  # a path that needs quoting
+    stopped = run_scene(planned, out, stop=StopRequest(requested=True))
+    text = report(stopped)
+    reached_ms = stopped.summary["checkpoint"]["time_s"] * 1e3
+    line = next(x for x in text.splitlines() if "mrlammps continue" in x)
+    assert f"{reached_ms:.3g} ms of {planned.run.time_s * 1e3:.4g} ms" in text, text
+    command = shlex.split(line.split(": ", 1)[1])
+    assert command[:3] == ["mrlammps", "continue", str(out)], command
+    assert main([*command[1:], "--quiet"]) == 0
+    assert json.loads((out / "summary.json").read_text())["status"] == "completed"
+    assert "mrlammps continue" not in report(continue_run(out, time_s=2 * planned.run.time_s))
+
+
 def test_samples_and_frames_after_the_last_checkpoint_are_written_again(tmp_path):
     whole = run_scene(scene([], 2 * INTERVALS, 10), tmp_path / "whole")
     run_scene(scene([], INTERVALS, 5), tmp_path / "part")

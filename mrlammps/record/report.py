@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import shlex
 from pathlib import Path
 from typing import Any, Protocol
 
 from mrlammps.record.results import HEADLINE, format_table, warnings_for
+from mrlammps.record.run_record import RunRecord
 
 
 class _RunOutcome(Protocol):
@@ -18,6 +20,9 @@ def report(result: _RunOutcome) -> str:
     lines = [f"run {result.run_dir}: {s['status']}"]
     if s.get("error"):
         lines.append(f"  {s['error']}")
+    resume = _how_to_go_on(result)
+    if resume:
+        lines.append(resume)
     if s["steady_state"]:
         lo, hi = s["averaging_window_s"]
         lines.append(f"steady state over {lo * 1e3:.3g}-{hi * 1e3:.3g} ms (mean ± standard error from the "
@@ -76,3 +81,18 @@ def report(result: _RunOutcome) -> str:
             continue  # already printed under the table
         lines.append(f"note: {note}")
     return "\n".join(lines)
+
+
+def _how_to_go_on(result: _RunOutcome) -> str | None:
+    """Where an interrupted run stopped and the command that goes on from its last checkpoint
+    (None for any other run, or one without a checkpoint or a planned end)."""
+    s = result.summary
+    checkpoint = s.get("checkpoint") or {}
+    if s.get("status") != "interrupted" or checkpoint.get("time_s") is None:
+        return None
+    planned = (RunRecord(result.run_dir).scene_data.get("run") or {}).get("time_s")
+    reached = float(checkpoint["time_s"])
+    if not isinstance(planned, (int, float)) or reached >= planned:
+        return None
+    return (f"stopped at t = {reached * 1e3:.3g} ms of {planned * 1e3:.4g} ms; its last checkpoint keeps it, to go on: "
+            f"mrlammps continue {shlex.quote(str(result.run_dir))} --time {planned * 1e3:.10g}ms")
