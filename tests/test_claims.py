@@ -423,3 +423,31 @@ def test_claims_7_8_say_when_their_averaging_windows_drift():
     assert "2 of 18 averaging windows drift" in decision.evidence, decision.evidence
     unmeasured = pd.DataFrame(rows).assign(tau_plate_total_Pa_stationary=float("nan"))  # not measured: no drift
     assert "drift" not in claims.claim_optimum_shift(unmeasured, claims.RATE, "plate", True).evidence
+
+
+def test_the_optimum_figure_draws_a_drifting_point_open_and_counts_one_seed_as_one(tmp_path):
+    """The literal preset's claims-7-8 figure drew mu = 2.5 at 10 % (a run whose stress rises
+    4x over its averaging window) as a steady point, and its legend read '(1 seeds)'."""
+    import types
+
+    import matplotlib.pyplot as plt
+
+    spec = importlib.util.spec_from_file_location("figures", ROOT / "examples/paper/campaign/figures.py")
+    figures = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(figures)
+    rows = [{"system.seed": 1, "friction.mu": mu, "shear.rate_per_s": rate, "run.time_s": 0.05,
+             "system.volume_fraction": phi, "status": "completed", "tau_plate_total_Pa": 100.0 + mu,
+             "tau_plate_total_Pa_stationary": not (mu == 2.5 and phi == 0.1 and rate == 100.0)}
+            for mu in (0.5, 2.5, 3.75) for rate, phi in ((100.0, 0.1), (60.0, 0.1), (100.0, 0.2))]
+    path = tmp_path / "t.csv"
+    pd.DataFrame(rows).to_csv(path, index=False)
+    out = tmp_path / "o.png"
+    caption, drifting = figures.optimum(types.SimpleNamespace(rate_phi=f"pei2020-literal={path}", out=str(out)))
+    assert out.exists()
+    # the 100 1/s, 10 % point at mu 2.5 sits in both claims' panels (top and normalised rows)
+    assert sorted(drifting) == [("claim 7", "100 1/s, phi 0.10", 2.5), ("claim 8", "phi 0.1, 100 1/s", 2.5)], drifting
+    assert "open markers (2)" in caption and "drifts over its averaging window" in caption, caption
+    fig = plt.figure(1) if plt.get_fignums() else None
+    assert fig is None  # the figure is closed once written
+    labels = figures.legend_label("{:g} 1/s", 100.0, 1), figures.legend_label("{:g} 1/s", 100.0, 3)
+    assert labels == ("100 1/s (1 seed)", "100 1/s (3 seeds)"), labels

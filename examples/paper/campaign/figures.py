@@ -28,6 +28,7 @@ _spec = importlib.util.spec_from_file_location("claims", Path(__file__).resolve(
 claims = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(claims)
 MU, H, Y = claims.MU, claims.H, claims.Y
+window_drifts = claims.window_drifts
 COMMON = "N = 2000, d = 300 nm, Ms = 200 kA/m, Froehlich-Kennelly chi0 = 10.5"
 ERRORS = "error bars: between-seed standard errors"
 
@@ -35,8 +36,9 @@ ERRORS = "error bars: between-seed standard errors"
 def _curve(ax, table: pd.DataFrame, y: str = Y, **style) -> None:
     m = claims.seed_means(table, [MU], y).sort_values(MU)
     label = style.pop("label", "")
-    seeds = f"{int(m['n'].min())}" + (f"-{int(m['n'].max())}" if m["n"].max() != m["n"].min() else "")
-    ax.errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=f"{label} ({seeds} seeds)", **style)
+    lo, hi = int(m["n"].min()), int(m["n"].max())
+    seeds = f"{lo}-{hi} seeds" if hi != lo else seeds_text(lo)
+    ax.errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=f"{label} ({seeds})", **style)
 
 
 def _panels(fields, width: float = 5.5):
@@ -90,20 +92,30 @@ def split(args) -> None:
                            f"mu 0.27 and 0.5 from the large-friction sweep; {ERRORS}")
 
 
-def optimum(args) -> None:
+def optimum(args) -> tuple[str, list[tuple[str, str, float]]]:
     """Claims 7 and 8: stress against mu at 60 and 100 1/s (10 %), and at 10 and 20 % (100 1/s),
-    each curve also relative to its own mean (the place of an optimum does not need the scale)."""
+    each curve also relative to its own mean (the place of an optimum does not need the scale).
+    A point holding a run whose averaging window drifts is drawn open. Returns the caption and
+    the drifting points (claim, curve, mu)."""
     by_rate, by_phi = claims.split_rate_phi(claims.load(args.rate_phi))
     fig, axes = plt.subplots(2, 2, figsize=(11, 7.5))
-    for col, (table, by, fmt, title) in enumerate((
-            (by_rate, "shear.rate_per_s", "{:g} 1/s, phi 0.10", "claim 7: 60 vs 100 1/s at phi = 0.10"),
-            (by_phi, "system.volume_fraction", "phi {:g}, 100 1/s", "claim 8: phi = 0.10 vs 0.20 at 100 1/s"))):
+    drifting: list[tuple[str, str, float]] = []
+    for col, (table, by, fmt, claim, title) in enumerate((
+            (by_rate, "shear.rate_per_s", "{:g} 1/s, phi 0.10", "claim 7", "claim 7: 60 vs 100 1/s at phi = 0.10"),
+            (by_phi, "system.volume_fraction", "phi {:g}, 100 1/s", "claim 8", "claim 8: phi = 0.10 vs 0.20 at 100 1/s"))):
         for value, g in table.groupby(by):
             m = claims.seed_means(g, [MU]).sort_values(MU)
-            label = fmt.format(value) + f" ({int(m['n'].min())} seeds)"
-            axes[0, col].errorbar(m[MU], m["mean"], yerr=m["sem"], marker="o", capsize=3, label=label)
+            label = legend_label(fmt, value, int(m["n"].min()))
+            drifts = [mu for mu in m[MU] if _drifts(g[np.isclose(g[MU], mu)])]
+            drifting.extend((claim, fmt.format(value), float(mu)) for mu in drifts)
             scale = m["mean"].mean()
-            axes[1, col].errorbar(m[MU], m["mean"] / scale, yerr=m["sem"] / scale, marker="o", capsize=3, label=label)
+            for ax, k in ((axes[0, col], 1.0), (axes[1, col], scale)):
+                drawn = ax.errorbar(m[MU], m["mean"] / k, yerr=m["sem"] / k, marker="o", capsize=3, label=label)
+                open_ = m[m[MU].isin(drifts)]
+                if len(open_):  # an explicit colour: the curves' colour cycle is not advanced
+                    colour = drawn.lines[0].get_color()
+                    ax.plot(open_[MU], open_["mean"] / k, "o", ls="none", color=colour, mfc="white", mec=colour,
+                            zorder=3)
         axes[0, col].set(ylabel="tau_plate (Pa)", title=title)
         axes[1, col].set(xlabel="friction coefficient mu", ylabel="tau_plate / its mean over mu")
         for ax in axes[:, col]:
@@ -111,8 +123,29 @@ def optimum(args) -> None:
             ax.legend(fontsize=7)
     seeds = pd.concat([by_rate, by_phi]).groupby([MU, "shear.rate_per_s", "system.volume_fraction"])["system.seed"]
     errors = ERRORS if seeds.nunique().min() > 1 else "one seed per point: no error bars (a between-seed error needs 2)"
-    _finish(fig, args.out, f"{conditions_of(pd.concat([by_rate, by_phi]))}, strain 5 (60 1/s: 83.3 ms), "
-                           f"averaged over the second half; {errors}")
+    caption = (f"{conditions_of(pd.concat([by_rate, by_phi]))}, strain 5 (60 1/s: 83.3 ms), averaged over the second "
+               f"half; {errors}")
+    if drifting:
+        caption += (f"; open markers ({len(drifting)}): a run in the point drifts over its averaging window (not a "
+                    "steady state; its mean depends on the window)")
+    _finish(fig, args.out, caption)
+    plt.close(fig)
+    return caption, drifting
+
+
+def legend_label(fmt: str, value: float, seeds: int) -> str:
+    """'100 1/s, phi 0.10 (3 seeds)', '(1 seed)' for one."""
+    return fmt.format(value) + f" ({seeds_text(seeds)})"
+
+
+def seeds_text(n: int) -> str:
+    return f"{n} seed{'s' * (n != 1)}"
+
+
+def _drifts(runs: pd.DataFrame) -> bool:
+    """Whether a run of these was measured to drift over its averaging window (tau_plate)."""
+    col = f"{Y}_stationary"
+    return col in runs.columns and bool(window_drifts(runs[col]).any())
 
 
 def conditions_of(table: pd.DataFrame) -> str:
@@ -164,7 +197,7 @@ def strain(args) -> None:
                                              (long, "strain 10, averaged over 50-100 ms"))):
         m = claims.seed_means(table, [MU]).sort_values(MU)
         ax.errorbar(m[MU] + 0.03 * (offset - 0.5), m["mean"], yerr=m["sem"], marker="os"[offset], capsize=3, ls="none",
-                    label=f"{label} ({int(m['n'].min())} seeds)")
+                    label=f"{label} ({seeds_text(int(m['n'].min()))})")
         for _, r in m.iterrows():
             ax.plot(np.full(len(r["values"]), r[MU] + 0.03 * (offset - 0.5)), r["values"],
                     "x", color=f"C{offset}", ms=4, alpha=0.6)
