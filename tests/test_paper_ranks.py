@@ -181,7 +181,7 @@ def test_capped_mindlin_without_cap_is_refused_before_lammps(tmp_path):
 
 def test_dipole_force_inside_a_pushed_through_pair_is_held_at_0_9_d(make_scene, live_deck, by_id):
     """With the cap, two spheres head to tail at r = 0.7 d (pushed 0.3 d into each other) attract
-    with the dipole force at 0.9 d, 2 F0 c_m(0.9 d, 0) / 0.9^4 (= 4.54 F0), against the cap
+    with the dipole force at 0.9 d, 2 F0 c_m(0.9 d, 0) / 0.9^4 (= 4.532 F0), against the cap
     pushing them apart: the pair cannot pull itself onto itself. Without the inner limit the
     attraction would be 2 F0 c_m(0.7 d, 0) / 0.7^4 = 16.5 F0."""
     scene = make_scene({"field": {"H_kA_per_m": 34.0}, "kinetics": {"normal_force_cap": 2.0}})
@@ -193,7 +193,7 @@ def test_dipole_force_inside_a_pushed_through_pair_is_held_at_0_9_d(make_scene, 
     c_m_09 = 1 + (3 - 2 * 0.9) ** 2 * (0.6017 / (1 + math.exp((0 - 34.55) / 12.52)) - 0.2279)
     attraction = 2 * c_m_09 / 0.9**4
     cap = 2.0 * 2 * c_m_contact_head_to_tail()
-    assert attraction == pytest.approx(4.54, abs=0.01) and attraction < cap
+    assert attraction == pytest.approx(4.5319, abs=1e-4) and attraction < cap
     f = by_id(lmp, "f")
     # on the lower sphere: the dipole pulls it up (+z), the capped contact pushes it down
     # (1e-7: theta = acos(|n_z|) of a pair along z is ~1e-8 rad from rounding, c_m moves with it)
