@@ -123,3 +123,19 @@ def test_every_example_toml_under_examples_is_valid(path):
         assert specs and all(scene_from_dict(s.scene_data) for s in specs)
     else:
         assert load_scene(full)
+
+
+def test_the_literal_preset_is_what_docs_model_md_s_table_says():
+    """docs/model.md's table "The paper's model as written" names each setting of
+    examples/paper/pei2020_literal.toml; nothing tied the two (an audit found the preset only
+    checked as a valid scene): each documented setting is the scene's, and the table says so."""
+    scene = load_scene(EXAMPLES / "pei2020_literal.toml")
+    documented = {"kinetics.rotation": "none", "kinetics.normal_force_cap": 10, "kinetics.mindlin_stiffness": "capped",
+                  "field.mutual_induction": True, "field.magnetization": "langevin",
+                  "field.multibody_correction": True, "friction.spring": "accumulated"}
+    section = (EXAMPLES.parents[1] / "docs/model.md").read_text().split("## The paper's model as written", 1)[1].split("\n## ", 1)[0]
+    for name, value in documented.items():
+        group, field = name.split(".")
+        assert getattr(getattr(scene, group), field) == value, name
+        text = f'"{value}"' if isinstance(value, str) else str(value).lower()
+        assert f"`{name} = {text}`" in section, (name, text)
