@@ -360,3 +360,32 @@ def test_a_stalled_refresh_is_also_taken_below_a_fraction_of_its_own_drift(make_
             lmp.command("run 0 post no")
     finally:
         lmp.close()
+
+
+@pytest.mark.parametrize("law, H", [("langevin", 34.0), ("langevin", 171.0), ("frohlich-kennelly", 34.0),
+                                    ("saturated", 171.0)])
+def test_the_law_table_the_fix_reads_is_within_its_stated_error_of_the_law(make_scene, law, H):
+    """docs/model.md says the table handed to fix mr/induction is within 1e-10 of the law (relative
+    to the moment in the external field); the construction checks it only at the midpoints of
+    its grid, and no test read the table as the fix does. Here: the table text parsed as the fix
+    parses it, its cubic Hermite evaluated at 20 000 random fields from 0.05 H0 to its end, against
+    the law itself (the literal preset's Langevin law included)."""
+    from mrlammps.model.induction import LAW_TABLE_CHECK_FROM, hermite, law_table, scene_law
+
+    extra = {"initial_susceptibility": 10.5} if law == "frohlich-kennelly" else {}
+    scene = make_scene({"field": {"H_kA_per_m": H, "magnetization": law, "mutual_induction": True, **extra},
+                        "material": {"saturation_magnetization_A_per_m": 366e3}})
+    dv = derive(scene)
+    table = law_table(scene, dv)
+    rows = [line.split() for line in table.text.splitlines() if line and not line.startswith("#")]
+    n, h_max = int(rows[0][1]), float(rows[0][3])
+    p, dp = np.array([[float(a), float(b)] for a, b in rows[1:]]).T
+    assert len(p) == n == table.points
+    s = math.sqrt(4 * math.pi * dv.force_unit * dv.d**4 / 4e-7 / math.pi)  # A m^2 per reduced moment (mu0 = 4 pi 1e-7)
+    law_of = scene_law(scene)
+    h = np.random.default_rng(3).uniform(LAW_TABLE_CHECK_FROM * table.h0, h_max, 20_000)
+    exact = np.asarray(law_of(h * table.field_unit_A_per_m), dtype=float) / s
+    p0 = float(np.asarray(law_of(np.array([table.h0 * table.field_unit_A_per_m])))[0]) / s
+    error = np.max(np.abs(hermite(p, dp, h_max / (n - 1), h) - exact)) / p0
+    assert error <= 1e-10, error
+    assert table.max_relative_error <= 1e-10
