@@ -77,6 +77,7 @@ from mrlammps.studies.manifest import (
     read_manifest,
     write_manifest,
 )
+from mrlammps.studies.eta import TimeLeft, estimated_walls, time_left
 from mrlammps.studies.matrix import Matrix, MatrixError, RunSpec, expand, load_matrix
 from mrlammps.studies.optima import write_optima
 from mrlammps.studies.table import (
@@ -411,6 +412,10 @@ def run_sweep(
         raise
     executor = cluster or _LocalExecutor(jobs)
     bar = SweepProgress(len(specs), len(specs) - len(todo), progress, None if scheduler else jobs)
+    if progress and not scheduler and todo:  # how long the rest takes: said with each finished run
+        estimates = estimated_walls(todo + [s for s in specs if run_status(sweep_dir / RUNS / s.key) == "completed"],
+                                    resolve_plugin()[0])
+        bar.time_left = lambda: time_left(sweep_dir, specs, estimates, jobs)
     submitted = _run_all(executor, bar, todo, rank_of, sweep_dir, matrix, retry_failed, on_event)
     if submitted is not None:  # Ctrl-C
         _raise_interrupted(sweep_dir, *submitted)
@@ -539,6 +544,7 @@ class SweepProgress:
 
     def __init__(self, total: int, done: int, enabled: bool, slots: int | None = None):
         self.failed = 0
+        self.time_left: Callable[[], TimeLeft | None] | None = None  # mrlammps.studies.eta, when it can be said
         self.slots = slots  # simulations at a time (local pool, first in first out); None: unknown (Dask)
         self.bar = None
         self.plain = enabled and not (sys.stderr.isatty() and sys.stdout.isatty())
@@ -558,14 +564,22 @@ class SweepProgress:
         if self.bar is not None:
             now = list(running.values())[: self.slots or 2]
             current = "; ".join(s.label for s in now[:2])
-            self.bar.set_postfix_str(f"{self.counts(running)} | {current}")
+            left = self.time_left() if running and self.time_left is not None else None
+            self.bar.set_postfix_str(f"{self.counts(running)}{', ' + left.short() if left else ''} | {current}")
+
+    def left(self, running: dict[str, RunSpec]) -> str:
+        """'; about 2.1 h to go (...)' while runs are left and an estimate can be made."""
+        if not running or self.time_left is None:
+            return ""
+        left = self.time_left()
+        return f"; {left.text()}" if left is not None else ""
 
     def finished(self, status: str, running: dict[str, RunSpec]) -> None:
         if status == "failed":
             self.failed += 1
         self.done += 1
         if self.plain:
-            print(f"sweep: {self.done}/{self.total} runs done ({status}), {self.counts(running)}",
+            print(f"sweep: {self.done}/{self.total} runs done ({status}), {self.counts(running)}{self.left(running)}",
                   file=sys.stderr, flush=True)
         if self.bar is not None:
             self.bar.update(1)
