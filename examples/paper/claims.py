@@ -20,7 +20,7 @@ One row per claim x model x stress component x field (x strain), each decided by
 that fits its kind (mrlammps/studies/verdicts.py), with the seeds as replicates:
 - claim 1 ("no dependence"): equivalence (TOST) of every mu against the lowest, margin +-5 %;
 - claim 2 (a strong rise to an optimum): the 95 % intervals of the rise from mu 1.5 against the
-  paper's "strong", taken as 20 %, and of the fall to the largest mu against 5 %; the optimum
+  paper's "strong", taken as half its +102 % (STRONG, 51 %), and of the fall to the largest mu against 5 %; the optimum
   located by a parabola with a bootstrap over seeds, and the chance that a single run per mu
   shows such an optimum;
 - claim 3: the tangential share within +-10 % at every mu (TOST), the magnetic part the largest
