@@ -247,8 +247,10 @@ def continued_scene(scene: Scene, checkpoint: Checkpoint, time_s: float, average
             if build_deck(trial, plugin_path).dump_every == cadence:
                 new = trial
                 break
-        else:
+        else:  # no frame count gives it: the cadence itself
             data["run"]["dump_frames"] = new.run.dump_frames
+            data["run"]["dump_every_samples"] = checkpoint.dump_every_samples
+            new = scene_from_dict(data, "the continued scene")
     if not new.average_from < time_s:
         raise SceneError([f"run.average_from_s = {new.average_from:g} s: the averaging window must start before "
                           f"the new end {time_s:g} s"], "the continued scene")

@@ -89,6 +89,22 @@ def test_a_run_continued_is_the_longer_run_sample_for_sample(tmp_path, extra):
     assert rescene.run.dump_frames == 10
 
 
+def test_a_continued_run_records_its_dump_cadence_when_no_frame_count_gives_it(tmp_path):
+    """3 frames over 20 sample intervals of 40 steps dump every 240 steps (6 samples); continued
+    to 28 intervals (1120 steps) no frame count gives that cadence (4 gives 280, 5 gives 200):
+    the recorded scene kept dump_frames = 3 (every 360 steps), so the scene run from the start
+    wrote other frames than the continued run (docs: the scene gives the same samples and frames)."""
+    first = run_scene(scene([], INTERVALS, 3), tmp_path / "part")
+    interval = float(first.timeseries["time_s"].iloc[1])
+    continued = continue_run(tmp_path / "part", time_s=28 * interval)
+    assert continued.ok
+    rescene = load_scene(tmp_path / "part" / "scene.toml")
+    assert build_deck(rescene, resolve_plugin()[0]).dump_every == 240
+    again = run_scene(rescene, tmp_path / "again")
+    assert again.ok
+    assert sorted(frames(tmp_path / "again" / "dump.lammpstrj")) == sorted(frames(tmp_path / "part" / "dump.lammpstrj"))
+
+
 def test_an_interrupted_run_continued_to_its_end_is_the_uninterrupted_run(tmp_path):
     planned = scene([], INTERVALS, 0)
     whole = run_scene(planned, tmp_path / "whole")
@@ -393,3 +409,11 @@ def test_a_run_that_failed_before_its_first_checkpoint_says_so(tmp_path, capsys)
     assert main(["continue", str(run), "--time", "1ms", "--quiet"]) == 2
     err = capsys.readouterr().err
     assert "failed before its first checkpoint" in err and "this version" not in err, err
+
+
+def test_a_dump_cadence_without_frames_is_refused(capsys):
+    from mrlammps.scene.load import SceneError
+
+    with pytest.raises(SceneError, match="run.dump_every_samples is the cadence of the dump frames"):
+        load_scene(None, ["run.dump_every_samples=5", "run.dump_frames=0"])
+    assert load_scene(None, ["run.dump_every_samples=5"]).run.dump_every_samples == 5

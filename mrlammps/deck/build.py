@@ -352,7 +352,9 @@ def _schedule(scene: Scene, dt_s: float, resume: ResumePoint | None = None) -> t
         interval = scene.shear.period_s / OSCILLATORY_SAMPLES_PER_PERIOD
         sample_every = max(1, round(interval / dt_s))
     dump_every = 0
-    if scene.run.dump_frames:
+    if scene.run.dump_frames and scene.run.dump_every_samples:  # a cadence stated (a continued run's)
+        dump_every = sample_every * scene.run.dump_every_samples
+    elif scene.run.dump_frames:
         dump_every = max(sample_every, (total_steps // scene.run.dump_frames) // sample_every * sample_every)
     return total_steps, sample_every, dump_every
 

@@ -89,8 +89,8 @@ class Checkpoint:
 
 # The fields a continuation may change: how long the run goes and what it averages (and the
 # sample cadence, which the continued scene states as the one that ran).
-CONTINUATION_FIELDS = ("time_s", "average_from_s", "sample_every_steps", "dump_frames", "target_sem_percent",
-                       "max_time_s")
+CONTINUATION_FIELDS = ("time_s", "average_from_s", "sample_every_steps", "dump_frames", "dump_every_samples",
+                       "target_sem_percent", "max_time_s")
 
 
 def continuation_identity(scene, *, with_periods: bool = False) -> str:

@@ -626,6 +626,10 @@ class Run(_Section):
         None, ge=1, le=10**7, description="steps between stress samples (default: ~400 samples per run)"
     )
     dump_frames: int = Field(50, ge=0, le=100_000, description="number of per-atom dump frames (0: none)")
+    dump_every_samples: int | None = Field(
+        None, ge=1, le=10**7, description="with dump_frames > 0: a dump frame every this many samples instead of "
+        "the cadence dump_frames gives (a continued run states the cadence that ran when no frame count gives it)"
+    )
     vdw_cutoff_d: float = Field(1.5, gt=1.01, le=5.0, description="van der Waals cut-off, units of d")
     vdw_min_separation_d: float = Field(
         1.01, gt=1.0, le=1.2, description="vdW force evaluated at max(r, this * d) (docs/model.md: 1.01)"
@@ -688,6 +692,9 @@ class Scene(_Section):
                 problems.append("stages: not available with shear.mode = 'stress'")
         if self.run.max_time_s is not None and self.run.target_sem_percent is None:
             problems.append("run.max_time_s is the cap of run.target_sem_percent: set the target, or unset max_time_s")
+        if self.run.dump_every_samples is not None and not self.run.dump_frames:
+            problems.append("run.dump_every_samples is the cadence of the dump frames: set run.dump_frames > 0, or "
+                            "unset dump_every_samples")
         if self.run.max_time_s is not None and self.run.max_time_s < self.run.time_s:
             problems.append(
                 f"run.max_time_s = {self.run.max_time_s:g} s is shorter than run.time_s = {self.run.time_s:g} s; "
@@ -846,13 +853,14 @@ _HASH_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {
     ("kinetics", "mindlin_stiffness"): "uncapped",
     ("material", "density_kg_per_m3"): None,
     ("system", "box_aspect"): None,
+    ("run", "dump_every_samples"): None,
 }
 
 
 # The fields of _HASH_NEUTRAL_DEFAULTS added after the continuation identity
 # (record.checkpoint.continuation_identity) was in use: left out of it at their default, so that a
 # checkpoint written before them is continued. Every field added from now on goes here too.
-_AFTER_CONTINUATION = (("material", "density_kg_per_m3"), ("system", "box_aspect"))
+_AFTER_CONTINUATION = (("material", "density_kg_per_m3"), ("system", "box_aspect"), ("run", "dump_every_samples"))
 CONTINUATION_NEUTRAL_DEFAULTS: dict[tuple[str, str], Any] = {f: _HASH_NEUTRAL_DEFAULTS[f] for f in _AFTER_CONTINUATION}
 
 
