@@ -365,3 +365,23 @@ def test_measured_curves_are_compared_at_their_own_field_with_the_total_stress(t
     other.write_text("shear_rate_1_per_s,H_kA_per_m,volume_fraction,stress_Pa\n30,34,0.2,100\n80,34,0.2,120\n")
     with pytest.raises(FlowCurveError, match="no measured point at the simulated conditions"):
         flow_curve_study(sweep, data=other)
+
+
+def test_models_the_data_do_not_tell_apart_are_chosen_by_the_stated_convention(tmp_path):
+    """Casson data with 10 % errors: Casson's AICc is the lowest, Bingham's 0.94 above it, so
+    the data do not choose. The study said Casson was used "by convention (fewest parameters,
+    then the order bingham, casson, herschel-bulkley)", which names Bingham: it used the lowest
+    score. The convention is now what decides."""
+    from fake_sweep import make_sweep as fake_sweep
+
+    g = [25.0, 50.0, 100.0, 200.0, 400.0]
+    law = lambda sc: (math.sqrt(40) + math.sqrt(0.3 * sc.shear.rate_per_s)) ** 2  # noqa: E731
+    tie = fake_sweep(tmp_path / "tie", {"shear.rate_per_s": g}, stress=law, sem=lambda sc: 0.1 * law(sc),
+                     extra=lambda sc: {"mason_number": mason_number(sc)})
+    result = flow_curve_study(tie)
+    assert result.model == "bingham" and result.tied == ["casson"], (result.model, result.tied)
+    assert "bingham (fewest parameters, then the order" in result.text()
+    # a clear winner is no tie: Casson data with 1 % errors choose Casson
+    clear = fake_sweep(tmp_path / "clear", {"shear.rate_per_s": g}, stress=law, sem=lambda sc: 0.01 * law(sc),
+                       extra=lambda sc: {"mason_number": mason_number(sc)})
+    assert flow_curve_study(clear).model == "casson"

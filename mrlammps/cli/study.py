@@ -71,7 +71,7 @@ def add_flowcurve_parser(sub) -> None:
                        epilog="example:\n  mrlammps flowcurve sweeps/fc --data rheometer.csv   (examples/flow_curve.toml)")
     p.add_argument("sweep_dir", help="a sweep directory whose matrix has a shear.rate_per_s axis")
     p.add_argument("--model", default="auto", choices=("auto", "bingham", "casson", "herschel-bulkley"),
-                   help="model for the yield stress against H (default auto: lowest AIC summed over the curves)")
+                   help="model for the yield stress against H (default auto: lowest AICc summed over the curves; among models within 2 of it, the fewest parameters, then Bingham, Casson, Herschel-Bulkley)")
     p.add_argument("--data", help="rheometer CSV: shear_rate_1_per_s or H_kA_per_m, stress_Pa[, stress_err_Pa]")
     p.add_argument("--y", default="tau_plate_total_Pa", help="results column (default tau_plate_total_Pa)")
     p.add_argument("-o", "--output", help="output directory (default: the sweep directory)")

@@ -238,6 +238,15 @@ def choose_model(fits: dict[str, Fit] | list[dict[str, Fit]]) -> str:
 AICC_TIE = 2.0  # models within 2 of the lowest AICc are not told apart (Burnham & Anderson 2002)
 
 
+def conventional_choice(fits: dict[str, Fit] | list[dict[str, Fit]]) -> str:
+    """choose_model's model, unless others are within AICC_TIE of it (the data do not tell them
+    apart): then, among those, the one of fewest parameters, then the first in MODELS (Bingham,
+    Casson, Herschel-Bulkley), whatever their scores' order within the tie."""
+    best = choose_model(fits)
+    tied = [best, *indistinguishable(fits, best)]
+    return min(tied, key=lambda m: (len(MODEL_DEFS[m].params), MODELS.index(m)))
+
+
 def _scores(curves: list[dict[str, Fit]]) -> dict[str, float]:
     models = [m for m in MODELS if all(m in f for f in curves)]
     score = {m: sum(f[m].aicc for f in curves) for m in models}
@@ -569,7 +578,7 @@ def flow_curve_study(sweep_dir: str | Path, out_dir: str | Path | None = None, *
             fit_rows.append(row)
     fits_df = pd.DataFrame(fit_rows)
     common = [m for m in MODELS if all(m in f for _, _, f in fitted)]
-    chosen = model if model != "auto" else choose_model([f for _, _, f in fitted])
+    chosen = model if model != "auto" else conventional_choice([f for _, _, f in fitted])
     if chosen not in common:
         raise FlowCurveError(f"--model {chosen}: needs at least {len(MODEL_DEFS[chosen].params) + 1} rates per curve")
     tied = indistinguishable([f for _, _, f in fitted], chosen) if model == "auto" else {}
