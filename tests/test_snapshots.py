@@ -177,6 +177,6 @@ def test_a_snapshot_states_the_fields_its_run_sets_away_from_the_default_scene(t
     (tmp_path / "scene.toml").write_text(dumps_toml(scene))
     text = _conditions(tmp_path)
     assert text.startswith("N = 2000, phi = 0.1, H = 34 kA/m, rate = 100 1/s, mu = 0.27"), text
-    for part in ("rotation = none", "c_cap = 10", "Ms = 366000 A/m"):
+    for part in ("rotation = none", "c_cap = 10", "Ms = 366 kA/m"):
         assert part in text, text
     assert "seed" not in text and "dump" not in text

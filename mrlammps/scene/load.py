@@ -138,7 +138,7 @@ def _format_errors(exc: ValidationError) -> list[str]:
             msg = (f"{loc} is a section ([{loc}] with its keys, or {loc}.KEY = value with --set), "
                    "not a single value")
         if err["type"] == "extra_forbidden":
-            lines.append(f"{loc}: unknown key (check the spelling; README lists every field)")
+            lines.append(f"{loc}: unknown key (check the spelling; docs/user-guide.md lists every field)")
             continue
         value = err.get("input")
         shown = "" if isinstance(value, dict) else f" = {value!r}"
