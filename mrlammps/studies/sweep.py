@@ -413,9 +413,15 @@ def run_sweep(
     executor = cluster or _LocalExecutor(jobs)
     bar = SweepProgress(len(specs), len(specs) - len(todo), progress, None if scheduler else jobs)
     if progress and not scheduler and todo:  # how long the rest takes: said with each finished run
-        estimates = estimated_walls(todo + [s for s in specs if run_status(sweep_dir / RUNS / s.key) == "completed"],
-                                    resolve_plugin()[0])
-        bar.time_left = lambda: time_left(sweep_dir, specs, estimates, jobs)
+        estimates: dict = {}
+
+        def left() -> TimeLeft | None:
+            if not estimates:  # once, when first asked: the runs are under way by then
+                done = [s for s in specs if run_status(sweep_dir / RUNS / s.key) == "completed"]
+                estimates.update(estimated_walls(todo + done, resolve_plugin()[0]))
+            return time_left(sweep_dir, specs, estimates, jobs)
+
+        bar.time_left = left
     submitted = _run_all(executor, bar, todo, rank_of, sweep_dir, matrix, retry_failed, on_event)
     if submitted is not None:  # Ctrl-C
         _raise_interrupted(sweep_dir, *submitted)
