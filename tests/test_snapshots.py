@@ -92,7 +92,8 @@ def test_snapshot_by_time_writes_png_of_the_size_asked(tiny_run, tmp_path):
     assert main(["snapshot", str(tiny_run), "--frame", "7", "--renderer", "matplotlib"]) == 2
     assert main(["snapshot", str(tiny_run), "--time", "soon"]) == 2
     assert main(["snapshot", str(tiny_run / "nothing")]) == 2
-    for bad in (["--renderer", "povray"], ["--size", "100x50"], ["--size", "big"]):
+    # a frame by time and by index at once: refused (the time won, silently)
+    for bad in (["--renderer", "povray"], ["--size", "100x50"], ["--size", "big"], ["--time", "0.3ms", "--frame", "1"]):
         with pytest.raises(SystemExit) as exc:
             main(["snapshot", str(tiny_run), *bad])
         assert exc.value.code == 2

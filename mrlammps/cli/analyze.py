@@ -174,8 +174,9 @@ def add_analysis_commands(sub) -> None:
     p = sub.add_parser("snapshot", help="PNG of one dump frame: side and top views, spheres to scale, by cluster class",
                        epilog="example:\n  mrlammps snapshot runs/a --time 20ms --renderer ovito -o a_20ms.png")
     p.add_argument("run_dir")
-    p.add_argument("--time", help="simulated time of the frame with a unit, e.g. 20ms, 150us, 0.02s (nearest frame)")
-    p.add_argument("--frame", type=int, default=-1, help="frame index (default: -1, the last)")
+    which = p.add_mutually_exclusive_group()  # one frame: by time or by index, never both
+    which.add_argument("--time", help="simulated time of the frame with a unit, e.g. 20ms, 150us, 0.02s (nearest frame)")
+    which.add_argument("--frame", type=int, default=-1, help="frame index (default: -1, the last)")
     p.add_argument("--renderer", choices=("auto", "ovito", "matplotlib"), default="auto",
                    help=f"ovito: ray-traced ({OVITO_INSTALL}); matplotlib: flat projections; "
                         "auto (default): ovito if installed")
