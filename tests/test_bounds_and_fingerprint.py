@@ -119,3 +119,22 @@ def test_engine_fingerprint_follows_template_and_plugin_sources(tmp_path):
 
     (sources / "notes.txt").write_text("not a source")  # files that are not sources do not count
     assert engine_fingerprint(copy) == after_plugin
+
+
+def test_a_scene_held_together_by_van_der_waals_alone_bounds_dt_by_that_force():
+    """docs/model.md: the contact bound's force is 10 max(F0, F_chain, F_vdW); no test had a
+    scene where F_vdW is the largest (an audit found the hand values leave it out). No field, no
+    shear, A = 1e-19 J: F_vdW = A d^6 / (6 R^3 (R^2 - d^2)^2) at R = 1.01 d, written out here."""
+    s = load_scene(None, ["field.H_kA_per_m=0", "shear.rate_per_s=0", "material.hamaker_J=1e-19"])
+    d, E, nu, h_d = (s.material.diameter_m, s.material.youngs_modulus_Pa, s.material.poisson_ratio,
+                     s.material.asperity_height_d)
+    A, r = 1e-19, 1.01 * d
+    f_vdw = A * d**6 / (6 * r**3 * (r**2 - d**2) ** 2)
+    phi = s.system.volume_fraction
+    ch = (1 + 5.81 * phi) / (1 - phi) ** 3 + 0.48 * phi ** (1 / 3) / (1 - phi) ** 4
+    xi = 3 * math.pi * s.fluid.viscosity_Pa_s * d * ch
+    K = (2 / 3) * E / (1 - nu**2) * math.sqrt(h_d * d)
+    f = 10 * f_vdw
+    bounds = timestep_bounds(s)
+    assert bounds["contact stiffness"] == pytest.approx(0.5 * xi / (1.5 * K ** (2 / 3) * f ** (1 / 3)), rel=1e-9)
+    assert "dipolar motion" not in bounds and "shear strain per step" not in bounds

@@ -37,8 +37,8 @@ STRAIN_PER_STEP_MAX = 1e-3
 # Adaptive step (run.adaptive_timestep): the contact bound is taken from the largest overlap
 # actually reached so far, with the force it implies multiplied by FORCE_MARGIN (a margin for
 # growth within one sample interval: x2 in force is x1.59 in overlap, x1.26 in stiffness), and
-# never below MIN_FORCE_FACTOR force units (2 F0 is a head-to-tail pair at contact, reached as
-# soon as chains form). dt may grow by at most DT_GROWTH per sample interval.
+# the force never taken below MIN_FORCE_FACTOR force units before that margin (2 F0 is a head-to-tail
+# pair at contact, reached as soon as chains form; with the margin at least 4 force units). dt may grow by at most DT_GROWTH per sample interval.
 FORCE_MARGIN = 2.0
 
 

@@ -35,7 +35,7 @@ DIPOLE_STYLES = {"point": "mr/dipole", "cut": "lj/cut/dipole/cut", "sf": "lj/sf/
 # With the normal-force cap spheres can be pushed into each other (docs/model.md, "Running
 # through the cap"); pairs closer than this fraction of the contact distance feel the dipole
 # force at it (pair mr/dipole inner F). At 0.9 d a head-to-tail pair attracts with
-# 2 F0 c_m(0.9 d, 0) / 0.9^4 = 4.54 F0, below the cap for any c_cap >= 1.7 (the paper's 5..20),
+# 2 F0 c_m(0.9 d, 0) / 0.9^4 = 4.53 F0, below the cap for any c_cap >= 1.7 (the paper's 5..20),
 # so a pair can no longer collapse onto itself; contacts short of 0.1 d overlap are untouched.
 CAPPED_DIPOLE_INNER = 0.9
 
