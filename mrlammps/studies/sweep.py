@@ -570,15 +570,21 @@ class SweepProgress:
         if self.bar is not None:
             now = list(running.values())[: self.slots or 2]
             current = "; ".join(s.label for s in now[:2])
-            left = self.time_left() if running and self.time_left is not None else None
+            left = self._time_left() if running else None
             self.bar.set_postfix_str(f"{self.counts(running)}{', ' + left.short() if left else ''} | {current}")
 
     def left(self, running: dict[str, RunSpec]) -> str:
         """'; about 2.1 h to go (...)' while runs are left and an estimate can be made."""
-        if not running or self.time_left is None:
-            return ""
-        left = self.time_left()
+        left = self._time_left() if running else None
         return f"; {left.text()}" if left is not None else ""
+
+    def _time_left(self) -> TimeLeft | None:
+        if self.time_left is None:
+            return None
+        try:
+            return self.time_left()
+        except Exception:  # noqa: BLE001  - an estimate never stops a sweep
+            return None
 
     def finished(self, status: str, running: dict[str, RunSpec]) -> None:
         if status == "failed":
