@@ -64,3 +64,25 @@ def test_a_sweep_s_progress_lines_say_how_long_is_left(tmp_path, capsys):
     assert len(lines) >= 3, lines
     assert all("to go (the cost estimate x" in x for x in lines[-3:-1]), lines
     assert "to go" not in lines[-1], lines
+
+
+def test_a_sweep_resumed_by_another_engine_says_it_reuses_none_of_the_runs(tmp_path, capsys, monkeypatch):
+    """A run key hashes the engine's files, so after an upgrade the same sweep command ran every
+    run anew and the table listed only the new ones, without a word: 18 finished runs of the
+    claims-7-8 sweep would have been run again for 7 hours. The sweep now says so first."""
+    import mrlammps.studies.matrix as matrix_module
+    from mrlammps.studies.sweep import run_sweep
+
+    (tmp_path / "s.toml").write_text('name = "eng"\n[system]\nn_particles = 150\n[run]\ntime_s = 0.0003\n'
+                                     'dump_frames = 0\n')
+    matrix = tmp_path / "m.toml"
+    matrix.write_text('name = "eng"\nbase = "s.toml"\n[axes]\n"friction.mu" = [0.5, 1.0]\n')
+    run_sweep(matrix, tmp_path / "sw", jobs=1, progress=False)
+    capsys.readouterr()
+    run_sweep(matrix, tmp_path / "sw", dry_run=True, progress=True)  # the same engine: nothing to say
+    assert "another engine" not in capsys.readouterr().err
+    real = matrix_module.engine_fingerprint
+    monkeypatch.setattr(matrix_module, "engine_fingerprint", lambda *a: real(*a) + "-upgraded")
+    run_sweep(matrix, tmp_path / "sw", dry_run=True, progress=True)
+    err = capsys.readouterr().err
+    assert "2 finished runs of this matrix" in err and "another engine" in err and "not reused" in err, err

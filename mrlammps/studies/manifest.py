@@ -79,6 +79,31 @@ def manifest_for(sweep_dir: Path, matrix: Matrix, specs: list[RunSpec], merge: b
     return manifest
 
 
+def runs_of_another_engine(sweep_dir: Path, specs: list[RunSpec]) -> list[dict[str, Any]]:
+    """The finished runs of sweep.json whose conditions are a run of ``specs`` but whose key is
+    not: run by another engine (a run key hashes the engine's files, matrix.run_key), so this
+    one will not reuse them."""
+    if not (Path(sweep_dir) / MANIFEST).exists():
+        return []
+    try:
+        old = json.loads((Path(sweep_dir) / MANIFEST).read_text())
+    except (OSError, ValueError):
+        return []
+    keys = {s.key for s in specs}
+    conditions = [s.values for s in specs]
+    out = []
+    for run in old.get("runs", []):
+        if run.get("key") in keys or run.get("values") not in conditions:
+            continue
+        summary = Path(sweep_dir) / run.get("dir", f"{RUNS}/{run.get('key')}") / "summary.json"
+        try:
+            if json.loads(summary.read_text()).get("status") == "completed":
+                out.append(run)
+        except (OSError, ValueError):
+            continue
+    return out
+
+
 def zipped_groups(sweep_dir: str | Path) -> list[list[str]]:
     """The [[zip]] groups of every matrix of a sweep (lists of fields that vary together),
     from its sweep.json; [] without one."""

@@ -75,6 +75,7 @@ from mrlammps.studies.manifest import (
     keep_matrix_file,
     manifest_for,
     read_manifest,
+    runs_of_another_engine,
     write_manifest,
 )
 from mrlammps.studies.eta import TimeLeft, estimated_walls, time_left
@@ -389,6 +390,12 @@ def run_sweep(
         quotable_path(sweep_dir / RUNS, "the sweep directory")
     except DeckError as exc:
         raise MatrixError(str(exc)) from None
+    stale = runs_of_another_engine(sweep_dir, specs)
+    if stale and progress:  # said before anything is written or run: hours of runs done again otherwise
+        print(f"note: {len(stale)} finished runs of this matrix in {sweep_dir} ran on another engine (another "
+              f"mrlammps version or changed package files: a run key hashes them), e.g. {stale[0]['dir']}: not "
+              "reused, this engine runs them anew beside them; to finish the sweep with the runs it has, run it "
+              "with the version that ran them", file=sys.stderr, flush=True)
     # the cluster is reached before anything is written (a wrong or unreachable address leaves nothing)
     cluster = _DaskExecutor(scheduler) if scheduler and not dry_run else None
     try:
