@@ -89,18 +89,22 @@ def runs_of_another_engine(sweep_dir: Path, specs: list[RunSpec]) -> list[dict[s
         old = json.loads((Path(sweep_dir) / MANIFEST).read_text())
     except (OSError, ValueError):
         return []
+    runs = old.get("runs") if isinstance(old, dict) else None
+    if not isinstance(runs, list):  # a damaged manifest: read_manifest rebuilds it, nothing to say here
+        return []
     keys = {s.key for s in specs}
     conditions = [s.values for s in specs]
     out = []
-    for run in old.get("runs", []):
-        if run.get("key") in keys or run.get("values") not in conditions:
+    for run in runs:
+        if not isinstance(run, dict) or run.get("key") in keys or run.get("values") not in conditions:
             continue
-        summary = Path(sweep_dir) / run.get("dir", f"{RUNS}/{run.get('key')}") / "summary.json"
+        where = run.get("dir") if isinstance(run.get("dir"), str) else f"{RUNS}/{run.get('key')}"
         try:
-            if json.loads(summary.read_text()).get("status") == "completed":
-                out.append(run)
+            summary = json.loads((Path(sweep_dir) / where / "summary.json").read_text())
         except (OSError, ValueError):
             continue
+        if isinstance(summary, dict) and summary.get("status") == "completed":
+            out.append({**run, "dir": where})
     return out
 
 
