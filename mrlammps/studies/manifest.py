@@ -11,6 +11,7 @@ from typing import Any
 import tomllib
 
 from mrlammps.record.files import SCENE_FILE, SWEEP_MANIFEST, atomic_write_text
+from mrlammps.record.run_record import RunRecord, RunRecordError
 from mrlammps.record.rundir import holds_run
 from mrlammps.scene.tomlio import dotted_fields
 from mrlammps.studies.matrix import Matrix, MatrixError, RunSpec, matrix_definition
@@ -100,11 +101,10 @@ def runs_of_another_engine(sweep_dir: Path, specs: list[RunSpec]) -> list[dict[s
             continue
         where = run.get("dir") if isinstance(run.get("dir"), str) else f"{RUNS}/{run.get('key')}"
         try:
-            summary = json.loads((Path(sweep_dir) / where / "summary.json").read_text())
-        except (OSError, ValueError):
+            if RunRecord.load(Path(sweep_dir) / where).status == "completed":
+                out.append({**run, "dir": where})
+        except RunRecordError:  # no summary, or a damaged one: not a finished run
             continue
-        if isinstance(summary, dict) and summary.get("status") == "completed":
-            out.append({**run, "dir": where})
     return out
 
 

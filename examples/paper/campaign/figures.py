@@ -24,11 +24,12 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 import pandas as pd  # noqa: E402
 
+from mrlammps.record.results import window_drifts  # noqa: E402
+
 _spec = importlib.util.spec_from_file_location("claims", Path(__file__).resolve().parent.parent / "claims.py")
 claims = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(claims)
 MU, H, Y = claims.MU, claims.H, claims.Y
-window_drifts = claims.window_drifts
 COMMON = "N = 2000, d = 300 nm, Ms = 200 kA/m, Froehlich-Kennelly chi0 = 10.5"
 ERRORS = "error bars: between-seed standard errors"
 
